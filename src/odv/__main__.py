@@ -1,0 +1,3 @@
+from odv.cli.main import main
+
+raise SystemExit(main())
