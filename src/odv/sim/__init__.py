@@ -1,0 +1,36 @@
+"""The simulated testbed: MuJoCo SCARA + object (plant), sensor models, the operator's hand.
+
+``odv.sim.plant`` needs MuJoCo; ``odv.sim.sensors`` and ``odv.sim.operator`` do not, and
+``ScaraPlant`` is imported lazily so that those two work without it.
+"""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from odv.sim.operator import Operator, OperatorParams, min_jerk  # noqa: E402
+from odv.sim.sensors import (  # noqa: E402
+    EncoderParams,
+    Encoders,
+    ForceTorqueSensor,
+    ForceTorqueSensorParams,
+)
+
+__all__ = [
+    "EncoderParams",
+    "Encoders",
+    "ForceTorqueSensor",
+    "ForceTorqueSensorParams",
+    "Operator",
+    "OperatorParams",
+    "ScaraPlant",
+    "min_jerk",
+]
+
+
+def __getattr__(name: str):  # lazy: only the plant needs mujoco
+    if name == "ScaraPlant":
+        from odv.sim.plant import ScaraPlant
+
+        return ScaraPlant
+    raise AttributeError(f"module 'odv.sim' has no attribute {name!r}")

@@ -1,0 +1,261 @@
+"""The simulated person: a hand with arm impedance, gripping the object at H.
+
+Model (planar, in O's horizontal plane; docs/testbed_model.md has the literature values):
+
+* the hand is a point mass ``m_h`` with a yaw inertia ``I_h`` and state (p_h, v_h, psi_h, r_h);
+* the arm pulls it toward the *intended* motion (p_i, psi_i) through an endpoint impedance
+      m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) - f_g
+      I_h dr_h/dt = k_w (psi_i - psi_h) + d_w (r_i - r_h) - n_g
+* the hand holds the object at H through a stiff grip (skin and palm compliance)
+      f_g = K_g (p_h - p_H) + D_g (v_h - v_H),   n_g = k_g (psi_h - phi) + d_g (r_h - phid)
+  which is the operator's true wrench on the object at H: F_a = [f_g, 0; 0, 0, n_g] in O.
+
+The intent is a sequence of minimum-jerk point-to-point moves (Flash & Hogan 1985) of H's
+position and of the object's heading. The hand is integrated by semi-implicit Euler at the
+physics rate, inside the plant's substep loop, so it reacts to how the object moves. The
+operator carries no weight (f_z = 0) and applies no moment about horizontal axes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from odv import validation as val
+from odv.errors import ParameterError
+
+Array = NDArray[np.float64]
+
+FRAMES = ("O", "H0")
+
+
+def min_jerk(tau: float) -> tuple[float, float, float]:
+    """Minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1] and its first two
+    derivatives with respect to tau (clamped outside [0, 1])."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    s = t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+    ds = 30.0 * t2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+@dataclass(frozen=True)
+class OperatorParams:
+    """Hand impedance, grip and intent. SI units; defaults documented in testbed_model.md.
+
+    ``waypoints`` is a sequence of (t, a, b, dpsi): at time t (s, strictly increasing, > 0)
+    the intended grip point is displaced by (a, b) m from its initial position and the
+    intended heading by dpsi rad (about Z_O, counter-clockwise from above). Each move starts
+    at the previous waypoint (the first at (0, 0, 0, 0)) and follows a minimum-jerk profile;
+    after the last the intent holds. With ``frame = "O"``, (a, b) are along (X_O, Y_O); with
+    ``frame = "H0"``, along (Y_H, Z_H) of the initial H frame (for E1: b is along Z_B).
+    With ``pivot`` (an (a, b) offset from the initial H, in the same frame) the intent is a
+    rigid turn of the grip about the pivot by dpsi (the waypoints' (a, b) must then be 0), so
+    the grip point moves on a circle (E2: the pivot is C, (0, -l_h) in H0).
+    """
+
+    hand_mass: float = 1.5
+    arm_stiffness: float = 400.0
+    arm_damping: float = 20.0
+    hand_yaw_inertia: float = 4.0e-3
+    wrist_stiffness: float = 3.0
+    wrist_damping: float = 0.05
+    grip_stiffness: float = 3000.0
+    grip_damping: float = 30.0
+    grip_torsional_stiffness: float = 20.0
+    grip_torsional_damping: float = 0.2
+    waypoints: tuple[tuple[float, float, float, float], ...] = ()
+    frame: str = "O"
+    pivot: tuple[float, float] | None = None
+    _wp: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "hand_mass",
+            "hand_yaw_inertia",
+            "grip_stiffness",
+            "grip_torsional_stiffness",
+        ):
+            object.__setattr__(self, name, val.positive(name, getattr(self, name)))
+        for name in (
+            "arm_stiffness",
+            "arm_damping",
+            "wrist_stiffness",
+            "wrist_damping",
+            "grip_damping",
+            "grip_torsional_damping",
+        ):
+            object.__setattr__(self, name, val.nonnegative(name, getattr(self, name)))
+        val.one_of("frame", self.frame, FRAMES)
+        wp = np.array(self.waypoints, dtype=float).reshape(-1, 4) if self.waypoints else None
+        if wp is None:
+            wp = np.zeros((0, 4))
+        wp = val.finite_array("waypoints", wp, (wp.shape[0], 4))
+        t = np.concatenate([[0.0], wp[:, 0]])
+        if np.any(np.diff(t) <= 0.0):
+            raise ParameterError(
+                "waypoints", "times must be > 0 and strictly increasing", self.waypoints
+            )
+        object.__setattr__(self, "waypoints", tuple(tuple(map(float, w)) for w in wp))
+        object.__setattr__(self, "_wp", wp)
+        if self.pivot is not None:
+            piv = val.finite_array("pivot", self.pivot, (2,))
+            object.__setattr__(self, "pivot", (float(piv[0]), float(piv[1])))
+            if np.any(wp[:, 1:3] != 0.0):
+                raise ParameterError(
+                    "waypoints", "with a pivot, (a, b) must be 0 (the grip turns with dpsi)",
+                    self.waypoints,
+                )
+            if piv[0] == 0.0 and piv[1] == 0.0:
+                raise ParameterError("pivot", "must differ from the initial grip point", piv)
+
+    # -- derived numbers used by docs and tests
+    @property
+    def arm_natural_frequency(self) -> float:
+        """sqrt(K_a / m_h), rad/s: the hand on the arm alone (object released)."""
+        return math.sqrt(self.arm_stiffness / self.hand_mass)
+
+    @property
+    def arm_damping_ratio(self) -> float:
+        return self.arm_damping / (2.0 * math.sqrt(self.arm_stiffness * self.hand_mass))
+
+
+class Operator:
+    """Hand block: ``step(p_OH, v_OH_O, phi, phid) -> F_a`` (6,) at H in O, every ``dt``.
+
+    ``dt`` is the physics timestep (the plant calls it once per substep).
+    """
+
+    def __init__(self, params: OperatorParams, dt: float) -> None:
+        self.params = params
+        self.dt = val.positive("dt", dt, "s")
+        self._F = np.zeros(6)
+        self._wp = params._wp
+        self._origin = np.zeros(2)
+        self._axes = np.eye(2)  # columns: the waypoint frame's axes in O (horizontal)
+        self._psi0 = 0.0
+        self.t = 0.0
+        self.p_h = np.zeros(2)
+        self.v_h = np.zeros(2)
+        self.psi_h = 0.0
+        self.r_h = 0.0
+        self._pivot_O: Array | None = None
+
+    def reset(self, p_OH: ArrayLike, phi_H: float) -> None:
+        """Start gripping at H (position in O) with the object's heading ``phi_H``, at rest."""
+        p = np.asarray(p_OH, dtype=float)
+        self._origin[:] = p[:2]
+        self._psi0 = float(phi_H)
+        if self.params.frame == "H0":
+            # Y_H = (cos phi, sin phi), Z_H = (sin phi, -cos phi) for the object of frames.md
+            c, s = math.cos(phi_H), math.sin(phi_H)
+            self._axes[:] = [[c, s], [s, -c]]
+        else:
+            self._axes[:] = np.eye(2)
+        if self.params.pivot is not None:
+            self._pivot_O = self._origin + self._axes @ np.asarray(self.params.pivot)
+        self.t = 0.0
+        self.p_h[:] = p[:2]
+        self.v_h[:] = 0.0
+        self.psi_h = self._psi0
+        self.r_h = 0.0
+        self._F[:] = 0.0
+
+    # ------------------------------------------------------------------ intent
+    def intent(self, t: float) -> tuple[Array, Array, Array, float, float, float]:
+        """Intended (p_i, v_i, a_i) of the grip point in O and (psi_i, r_i, rdot_i) at t."""
+        wp = self._wp
+        n = wp.shape[0]
+        prev = np.zeros(4)
+        k = 0
+        while k < n and t >= wp[k, 0]:
+            prev = wp[k]
+            k += 1
+        if k == n:
+            ab, dab, ddab = prev[1:3], np.zeros(2), np.zeros(2)
+            psi, r, rd = prev[3], 0.0, 0.0
+        else:
+            nxt = wp[k]
+            T = nxt[0] - prev[0]
+            s, ds, dds = min_jerk((t - prev[0]) / T)
+            ds, dds = ds / T, dds / (T * T)
+            psi = prev[3] + s * (nxt[3] - prev[3])
+            r = ds * (nxt[3] - prev[3])
+            rd = dds * (nxt[3] - prev[3])
+            D = nxt[1:3] - prev[1:3]
+            ab, dab, ddab = prev[1:3] + s * D, ds * D, dds * D
+        if self._pivot_O is not None:
+            # rigid turn about the pivot by the intended heading change (E2: about C)
+            c = self._pivot_O
+            ang = psi
+            ca, sa = math.cos(ang), math.sin(ang)
+            d0 = self._origin - c
+            d = np.array([ca * d0[0] - sa * d0[1], sa * d0[0] + ca * d0[1]])
+            perp = np.array([-d[1], d[0]])
+            return c + d, r * perp, rd * perp - r * r * d, self._psi0 + psi, r, rd
+        A = self._axes
+        return (
+            self._origin + A @ ab,
+            A @ dab,
+            A @ ddab,
+            self._psi0 + psi,
+            r,
+            rd,
+        )
+
+    # ------------------------------------------------------------------ step
+    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
+        """Grip wrench on the object at H, [f; n] in O (N, N m); then advance the hand by dt.
+
+        ``p_OH``, ``v_OH_O``: position and velocity of the object's point H in O (only x, y
+        are used); ``phi_H``, ``phid_H``: the object's heading about Z_O and its rate.
+        """
+        P = self.params
+        p_i, v_i, _, psi_i, r_i, _ = self.intent(self.t)
+        # grip spring-damper: the operator's wrench on the object (logged ground truth)
+        fx = P.grip_stiffness * (self.p_h[0] - p_OH[0]) + P.grip_damping * (self.v_h[0] - v_OH_O[0])
+        fy = P.grip_stiffness * (self.p_h[1] - p_OH[1]) + P.grip_damping * (self.v_h[1] - v_OH_O[1])
+        nz = P.grip_torsional_stiffness * (self.psi_h - phi_H) + P.grip_torsional_damping * (
+            self.r_h - phid_H
+        )
+        # arm impedance toward the intent, minus the grip reaction on the hand
+        ax = (
+            P.arm_stiffness * (p_i[0] - self.p_h[0]) + P.arm_damping * (v_i[0] - self.v_h[0]) - fx
+        ) / P.hand_mass
+        ay = (
+            P.arm_stiffness * (p_i[1] - self.p_h[1]) + P.arm_damping * (v_i[1] - self.v_h[1]) - fy
+        ) / P.hand_mass
+        al = (
+            P.wrist_stiffness * (psi_i - self.psi_h) + P.wrist_damping * (r_i - self.r_h) - nz
+        ) / P.hand_yaw_inertia
+        # semi-implicit (symplectic) Euler
+        dt = self.dt
+        self.v_h[0] += ax * dt
+        self.v_h[1] += ay * dt
+        self.p_h += self.v_h * dt
+        self.r_h += al * dt
+        self.psi_h += self.r_h * dt
+        self.t += dt
+        F = self._F
+        F[0], F[1], F[5] = fx, fy, nz
+        return F
+
+    def snapshot(self) -> dict[str, float]:
+        """Read-only view of the hand's state for logging."""
+        p_i, _, _, psi_i, _, _ = self.intent(self.t)
+        return {
+            "t": self.t,
+            "x_hand": float(self.p_h[0]),
+            "y_hand": float(self.p_h[1]),
+            "psi_hand": self.psi_h,
+            "x_intent": float(p_i[0]),
+            "y_intent": float(p_i[1]),
+            "psi_intent": psi_i,
+        }

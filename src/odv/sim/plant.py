@@ -1,0 +1,250 @@
+"""The plant: MuJoCo SCARA + welded object (models/scara.xml), the simulator's ground truth.
+
+``ScaraPlant`` owns one ``MjModel``/``MjData`` pair. Per physics substep it (optionally) asks
+the attached :class:`odv.sim.operator.Operator` for the grip wrench at H, applies it to the
+object with ``xfrc_applied`` and calls ``mj_step``. Everything it returns is *true*: the sensor
+models in :mod:`odv.sim.sensors` turn it into measurements.
+
+Timing: ``mj_step`` evaluates forces, accelerations and sensors at the state it starts from,
+then integrates. After :meth:`step`, ``q``/``qd``/``time`` are the new state while
+:meth:`sensor_wrench_E` and :meth:`operator_wrench_O` are the (mutually consistent) wrenches of
+the last substep, i.e. at ``time - physics_dt`` (0.5 ms by default). See docs/testbed_model.md.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Protocol
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from odv import validation as val
+
+Array = NDArray[np.float64]
+
+MODEL_FILE = "scara.xml"
+JOINTS = ("j1", "j2", "j3")
+ACTUATORS = ("m1", "m2", "m3")
+Q0 = (0.0, 1.2, 0.9)  #: robot.md initial configuration (rad)
+INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
+
+
+class GripOperator(Protocol):
+    """What the plant needs from an operator block (odv.sim.operator.Operator)."""
+
+    def reset(self, p_OH: ArrayLike, phi_H: float) -> None: ...
+
+    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
+
+
+def model_path() -> str:
+    """Filesystem path of the packaged MJCF (found through importlib.resources)."""
+    return str(resources.files("odv.sim.models").joinpath(MODEL_FILE))
+
+
+class ScaraPlant:
+    """MuJoCo SCARA holding the object; the true robot, object and operator-grip physics.
+
+    Parameters
+    ----------
+    physics_dt : float
+        MuJoCo timestep in s (``model.opt.timestep``), default 0.5 ms.
+    integrator : str
+        MuJoCo integrator name; ``implicitfast`` (default, see docs/testbed_model.md) or
+        ``RK4`` / ``implicit`` / ``Euler``.
+    path : str or None
+        Alternative MJCF file; default the packaged ``scara.xml``.
+    """
+
+    def __init__(
+        self,
+        physics_dt: float = 0.0005,
+        integrator: str = "implicitfast",
+        path: str | None = None,
+    ) -> None:
+        self.physics_dt = val.positive("physics_dt", physics_dt, "s")
+        integrator = val.one_of("integrator", integrator, INTEGRATORS)
+        self.model = mujoco.MjModel.from_xml_path(path or model_path())
+        self.model.opt.timestep = self.physics_dt
+        self.model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS])
+        self._dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS])
+        self._act = np.array([m.actuator(a).id for a in ACTUATORS])
+        self.tau_limit = np.array([m.actuator(a).ctrlrange[1] for a in ACTUATORS])
+        self._body_obj = m.body("object").id
+        self._site = {name: m.site(name).id for name in ("E", "B", "H", "G")}
+        self._sens_f = m.sensor_adr[m.sensor("ft_force").id]
+        self._sens_n = m.sensor_adr[m.sensor("ft_torque").id]
+        self._wall = m.geom("wall").id
+        self.object_mass = float(m.body_mass[self._body_obj])
+        # preallocated work arrays for the hot path
+        self._F_a_O = np.zeros(6)  # wrench at H in O applied during the last substep
+        self._F_const = np.zeros(6)
+        self._p_const: Array | None = None
+        self._vel6 = np.zeros(6)
+        self._F_m_E = np.zeros(6)
+        self._operator: GripOperator | None = None
+        self.reset(Q0)
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, q0: ArrayLike = Q0, qd0: ArrayLike | None = None) -> None:
+        """Zero time, set joint positions ``q0`` (rad) and velocities ``qd0`` (rad/s)."""
+        q0 = val.finite_array("q0", q0, (3,))
+        qd0 = np.zeros(3) if qd0 is None else val.finite_array("qd0", qd0, (3,))
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qadr] = q0
+        self.data.qvel[self._dadr] = qd0
+        mujoco.mj_forward(self.model, self.data)
+        self._F_a_O[:] = 0.0
+        self._F_const[:] = 0.0
+        self._p_const = None
+        if self._operator is not None:
+            self._operator.reset(self.site_position("H"), self.phi_E)
+
+    def set_operator(self, operator: GripOperator | None) -> None:
+        """Attach an operator block (called every substep) or detach it with ``None``.
+
+        The operator is reset to the current grip pose (H's position, the object's heading).
+        While attached, :meth:`set_operator_wrench` is ignored.
+        """
+        self._operator = operator
+        if operator is not None:
+            operator.reset(self.site_position("H"), self.phi_E)
+
+    def set_torque(self, tau: ArrayLike) -> None:
+        """Motor torques (N m) for the next substeps; MuJoCo clips them to ``tau_limit``."""
+        self.data.ctrl[self._act] = tau
+
+    def set_operator_wrench(self, F_a_O: ArrayLike, p_OH: ArrayLike | None = None) -> None:
+        """A constant operator wrench [f; n] (N, N m) in O axes, acting at H.
+
+        With ``p_OH=None`` the wrench acts at the object's point H wherever it moves; with a
+        point, at that fixed point in O (the moment arm then changes as the object moves).
+        """
+        self._F_const[:] = val.finite_array("F_a_O", F_a_O, (6,))
+        self._p_const = None if p_OH is None else val.finite_array("p_OH", p_OH, (3,)).copy()
+
+    def enable_wall(self, enabled: bool = True, p_OW: ArrayLike | None = None) -> None:
+        """Let the wall geom touch the object's geoms (and optionally move it to ``p_OW``)."""
+        self.model.geom_conaffinity[self._wall] = 2 if enabled else 0
+        if p_OW is not None:
+            self.model.geom_pos[self._wall] = val.finite_array("p_OW", p_OW, (3,))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, n_substeps: int = 1) -> None:
+        """Advance ``n_substeps`` physics steps, applying the operator's grip each substep."""
+        m, d = self.model, self.data
+        xfrc = d.xfrc_applied[self._body_obj]
+        iH = self._site["H"]
+        for _ in range(n_substeps):
+            if self._operator is not None:
+                p_OH = d.site_xpos[iH]
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, iH, self._vel6, 0)
+                # mj_objectVelocity returns [w; v] in world axes
+                self._F_a_O[:] = self._operator.step(
+                    p_OH, self._vel6[3:6], self.phi_E, float(self._vel6[2])
+                )
+                p_app = p_OH
+            else:
+                self._F_a_O[:] = self._F_const
+                p_app = d.site_xpos[iH] if self._p_const is None else self._p_const
+            # xfrc_applied is [f; n] at the body's centre of mass (xipos), world axes
+            xfrc[:3] = self._F_a_O[:3]
+            xfrc[3:] = self._F_a_O[3:] + np.cross(p_app - d.xipos[self._body_obj], self._F_a_O[:3])
+            mujoco.mj_step(m, d)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def q(self) -> Array:
+        """Joint positions (rad)."""
+        return self.data.qpos[self._qadr].copy()
+
+    @property
+    def qd(self) -> Array:
+        """Joint velocities (rad/s)."""
+        return self.data.qvel[self._dadr].copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def phi_E(self) -> float:
+        """Heading of E (and of the object) about Z_O: q1 + q2 + q3 (rad), unwrapped."""
+        return float(np.sum(self.data.qpos[self._qadr]))
+
+    @property
+    def tau_applied(self) -> Array:
+        """The motor torques MuJoCo actually applied (after clipping), N m."""
+        return self.data.actuator_force[self._act].copy()
+
+    def site_position(self, name: str) -> Array:
+        return self.data.site_xpos[self._site[name]].copy()
+
+    def site_pose(self, name: str) -> tuple[Array, Array]:
+        """(R_O<name>, p_O<name>) of site E, B, H or G."""
+        i = self._site[name]
+        return self.data.site_xmat[i].reshape(3, 3).copy(), self.data.site_xpos[i].copy()
+
+    def pose_OE(self) -> tuple[Array, Array]:
+        return self.site_pose("E")
+
+    def pose_OB(self) -> tuple[Array, Array]:
+        return self.site_pose("B")
+
+    def pose_OH(self) -> tuple[Array, Array]:
+        return self.site_pose("H")
+
+    def pose_OG(self) -> tuple[Array, Array]:
+        """Pose of the object-fixed point G (= C at the start of a run)."""
+        return self.site_pose("G")
+
+    def twist_OB_O(self) -> Array:
+        """[v_OB_O; w_OB_O]: velocity of point B and the object's angular velocity, in O."""
+        v = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._site["B"], v, 0
+        )
+        return np.concatenate([v[3:], v[:3]])
+
+    def sensor_wrench_E(self) -> Array:
+        """True ^E F_m = [f; n]: wrench the robot applies to the object at E, in E axes.
+
+        MuJoCo's force/torque sensors at site E (on the child body "object") report, in the
+        site frame, the wrench the parent (link 3, i.e. the robot) exerts on the child, with the
+        moment taken about the site: the statics test in tests/test_sim_plant.py checks this
+        sign against the object's weight, and the dynamics test against Newton-Euler.
+        """
+        s = self.data.sensordata
+        self._F_m_E[:3] = s[self._sens_f : self._sens_f + 3]
+        self._F_m_E[3:] = s[self._sens_n : self._sens_n + 3]
+        return self._F_m_E.copy()
+
+    def operator_wrench_O(self) -> Array:
+        """True operator wrench [f; n] at H in O axes applied in the last substep (N, N m)."""
+        return self._F_a_O.copy()
+
+    def operator_wrench_H(self) -> Array:
+        """True ^H F_a: the operator's wrench at H in H axes (the ground truth of eq. 25)."""
+        R_OH = self.data.site_xmat[self._site["H"]].reshape(3, 3)
+        return np.concatenate([R_OH.T @ self._F_a_O[:3], R_OH.T @ self._F_a_O[3:]])
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo's warning counters by name (all zero in a healthy run)."""
+        return {
+            name: int(self.data.warning[int(w)].number)
+            for name, w in mujoco.mjtWarning.__members__.items()
+            if name != "mjNWARNING"
+        }
+
+    def has_warnings(self) -> bool:
+        return any(int(self.data.warning[i].number) for i in range(len(self.data.warning)))
+
+    def state_is_finite(self) -> bool:
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+

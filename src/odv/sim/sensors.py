@@ -1,0 +1,270 @@
+"""Sensor models between the simulator's truth and the controller (all run at the control rate).
+
+* :class:`ForceTorqueSensor`: the 6-axis F/T sensor at E. Sampling period = an integer number of
+  control periods (zero-order hold between samples), transport delay in samples, bias and
+  Gaussian noise per axis, quantisation (resolution per axis) and saturation (range per axis).
+  Defaults: an ATI Mini45 SI-290-10 class sensor (numbers and sources in
+  docs/testbed_model.md).
+* :class:`Encoders`: joint encoders with a resolution in counts/rev; the velocity either by
+  backward finite differences of the quantised positions (as the paper), optionally through a
+  first-order low-pass, or by an alpha-beta (steady-state Kalman / Luenberger) observer.
+
+Each block = frozen validated params + ``dt`` (control period) with ``reset()``/``step()``;
+noise comes from a seeded ``numpy.random.Generator`` owned by the block.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from odv import validation as val
+from odv.errors import ParameterError
+
+Array = NDArray[np.float64]
+
+# ATI Mini45, calibration SI-290-10 (ATI Industrial Automation F/T catalogue / product page):
+# range Fx, Fy 290 N, Fz 580 N, Tx, Ty, Tz 10 N m; resolution (16-bit DAQ) 1/8 N, 1/8 N,
+# 1/8 N, 1/376 N m, 1/376 N m, 1/752 N m. See docs/testbed_model.md for the caveats.
+MINI45_RANGE = (290.0, 290.0, 580.0, 10.0, 10.0, 10.0)
+MINI45_RESOLUTION = (1 / 8, 1 / 8, 1 / 8, 1 / 376, 1 / 376, 1 / 752)
+#: noise (1 sigma) of the order of the resolution; residual bias after taring (our choice)
+MINI45_NOISE_STD = (0.06, 0.06, 0.10, 2.0e-3, 2.0e-3, 1.5e-3)
+MINI45_BIAS = (0.10, -0.10, 0.20, 3.0e-3, -3.0e-3, 2.0e-3)
+
+
+def _vec(key: str, value: ArrayLike, n: int, rule: str) -> tuple[float, ...]:
+    arr = val.finite_array(key, value, (n,))
+    if rule == ">0" and np.any(arr <= 0.0):
+        raise ParameterError(key, "must be > 0 on every axis", value)
+    if rule == ">=0" and np.any(arr < 0.0):
+        raise ParameterError(key, "must be >= 0 on every axis", value)
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True)
+class ForceTorqueSensorParams:
+    """6-axis F/T sensor, axes [fx, fy, fz, nx, ny, nz] in the sensor frame (E). SI units.
+
+    ``period_steps``: sampling period in control periods (>= 1); ``delay_samples``: transport
+    delay in sensor samples (>= 0); ``noise_std``/``bias``: per axis; ``resolution``: the
+    quantisation step per axis (0 = no quantisation); ``range``: saturation |value| per axis
+    (``inf`` allowed = no saturation); ``seed``: for the noise generator.
+    """
+
+    period_steps: int = 1
+    delay_samples: int = 1
+    noise_std: tuple[float, ...] = MINI45_NOISE_STD
+    bias: tuple[float, ...] = MINI45_BIAS
+    resolution: tuple[float, ...] = MINI45_RESOLUTION
+    range: tuple[float, ...] = MINI45_RANGE
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "period_steps", val.integer("period_steps", self.period_steps, 1))
+        object.__setattr__(
+            self, "delay_samples", val.integer("delay_samples", self.delay_samples, 0)
+        )
+        object.__setattr__(self, "noise_std", _vec("noise_std", self.noise_std, 6, ">=0"))
+        object.__setattr__(self, "bias", _vec("bias", self.bias, 6, ""))
+        object.__setattr__(self, "resolution", _vec("resolution", self.resolution, 6, ">=0"))
+        rng = np.array(self.range, dtype=float)
+        if rng.shape != (6,) or np.any(np.isnan(rng)) or np.any(rng <= 0.0):
+            raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
+        object.__setattr__(self, "range", tuple(float(x) for x in rng))
+        object.__setattr__(self, "seed", val.integer("seed", self.seed, 0))
+
+    @classmethod
+    def ideal(cls) -> ForceTorqueSensorParams:
+        """Sampled every control period, no delay, noise, bias, quantisation or saturation."""
+        return cls(
+            period_steps=1,
+            delay_samples=0,
+            noise_std=(0.0,) * 6,
+            bias=(0.0,) * 6,
+            resolution=(0.0,) * 6,
+            range=(math.inf,) * 6,
+        )
+
+
+class ForceTorqueSensor:
+    """``step(F_true) -> F_meas`` once per control period ``dt``.
+
+    A new sample is taken every ``period_steps`` calls (the first call takes one); the output
+    is the sample taken ``delay_samples`` samples earlier, held until the next sample. Before
+    enough samples exist the buffer holds the first one (no start-up jump).
+    Measurement of a sample: clip(quantise(F + bias + noise), +-range).
+    """
+
+    def __init__(self, params: ForceTorqueSensorParams, dt: float) -> None:
+        self.params = params
+        self.dt = val.positive("dt", dt, "s")
+        P = params
+        self._bias = np.array(P.bias)
+        self._std = np.array(P.noise_std)
+        self._res = np.array(P.resolution)
+        self._quant = self._res > 0.0
+        self._res_safe = np.where(self._quant, self._res, 1.0)
+        self._range = np.array(P.range)
+        self._buf = np.zeros((P.delay_samples + 1, 6))
+        self._out = np.zeros(6)
+        self._tmp = np.zeros(6)
+        self.reset()
+
+    @property
+    def delay(self) -> float:
+        """Transport delay in seconds (delay_samples x sampling period)."""
+        return self.params.delay_samples * self.params.period_steps * self.dt
+
+    def reset(self, seed: int | None = None) -> None:
+        """Empty the delay line, restart the sample clock and the noise generator."""
+        self._rng = np.random.default_rng(self.params.seed if seed is None else seed)
+        self._k = 0
+        self._head = 0
+        self._primed = False
+        self._out[:] = 0.0
+
+    def _measure(self, F: Array) -> Array:
+        m = self._tmp
+        m[:] = F
+        m += self._bias
+        if self._std.any():
+            m += self._std * self._rng.standard_normal(6)
+        np.copyto(m, np.round(m / self._res_safe) * self._res_safe, where=self._quant)
+        np.clip(m, -self._range, self._range, out=m)
+        return m
+
+    def step(self, F_true: ArrayLike) -> Array:
+        """The measured wrench (6,) for this control period (a new array)."""
+        if self._k % self.params.period_steps == 0:
+            m = self._measure(np.asarray(F_true, dtype=float))
+            buf = self._buf
+            if not self._primed:
+                buf[:] = m
+                self._primed = True
+            n = buf.shape[0]
+            buf[self._head] = m
+            self._head = (self._head + 1) % n
+            # oldest entry = sample taken delay_samples samples ago
+            self._out[:] = buf[self._head % n]
+        self._k += 1
+        return self._out.copy()
+
+
+VELOCITY_METHODS = ("difference", "alpha_beta")
+
+
+@dataclass(frozen=True)
+class EncoderParams:
+    """Joint encoders and velocity estimation.
+
+    ``counts_per_rev``: resolution (0 = ideal, unquantised); ``velocity``: ``"difference"``
+    (backward difference of the quantised positions, eq. (28)'s velocities as in the paper)
+    or ``"alpha_beta"``; ``filter_cutoff_hz``: optional first-order low-pass on the
+    differenced velocity (0 = none); ``alpha``/``beta``: gains of the alpha-beta observer.
+    """
+
+    counts_per_rev: int = 1_024_000
+    velocity: str = "difference"
+    filter_cutoff_hz: float = 0.0
+    alpha: float = 0.5
+    beta: float = 0.15
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "counts_per_rev", val.integer("counts_per_rev", self.counts_per_rev, 0)
+        )
+        val.one_of("velocity", self.velocity, VELOCITY_METHODS)
+        object.__setattr__(
+            self, "filter_cutoff_hz", val.nonnegative("filter_cutoff_hz", self.filter_cutoff_hz)
+        )
+        a = val.finite("alpha", self.alpha)
+        b = val.finite("beta", self.beta)
+        # stability of the alpha-beta filter: 0 < alpha < 2, 0 < beta < 4 - 2 alpha
+        if not 0.0 < a < 2.0:
+            raise ParameterError("alpha", "must be in (0, 2)", self.alpha)
+        if not 0.0 < b < 4.0 - 2.0 * a:
+            raise ParameterError("beta", "must be in (0, 4 - 2 alpha)", self.beta)
+        object.__setattr__(self, "alpha", a)
+        object.__setattr__(self, "beta", b)
+
+    @property
+    def resolution(self) -> float:
+        """Angle per count (rad); 0 for an ideal encoder."""
+        return 2.0 * math.pi / self.counts_per_rev if self.counts_per_rev else 0.0
+
+    @classmethod
+    def ideal(cls) -> EncoderParams:
+        return cls(counts_per_rev=0)
+
+
+class Encoders:
+    """``step(q_true) -> (q_meas, qd_hat)`` for n joints, once per control period ``dt``."""
+
+    def __init__(self, params: EncoderParams, dt: float, n: int = 3) -> None:
+        self.params = params
+        self.dt = val.positive("dt", dt, "s")
+        self.n = n
+        self._res = params.resolution
+        # first-order low-pass 1/(tau s + 1), Tustin-discretised by python-control
+        self._lp: tuple[float, float, float] | None = None
+        if params.velocity == "difference" and params.filter_cutoff_hz > 0.0:
+            wc = 2.0 * math.pi * params.filter_cutoff_hz
+            Gd = ct.c2d(ct.tf([wc], [1.0, wc]), self.dt, method="tustin")
+            num = np.ravel(Gd.num[0][0]) / Gd.den[0][0][0]
+            den = np.ravel(Gd.den[0][0]) / Gd.den[0][0][0]
+            self._lp = (float(num[0]), float(num[1]), float(den[1]))
+        self._q = np.zeros(n)
+        self._qprev = np.zeros(n)
+        self._v = np.zeros(n)
+        self._vraw_prev = np.zeros(n)
+        self._xhat = np.zeros(n)
+        self._vhat = np.zeros(n)
+        self.reset()
+
+    def quantise(self, q: ArrayLike) -> Array:
+        """Encoder reading of q (rad): floor to whole counts (an incremental encoder)."""
+        q = np.asarray(q, dtype=float)
+        if self._res == 0.0:
+            return q.copy()
+        return np.floor(q / self._res + 1e-9) * self._res
+
+    def reset(self, q0: ArrayLike | None = None) -> None:
+        """Start at rest at ``q0`` (rad, default zeros): no velocity transient."""
+        q = np.zeros(self.n) if q0 is None else self.quantise(q0)
+        self._qprev[:] = q
+        self._xhat[:] = q
+        self._v[:] = 0.0
+        self._vraw_prev[:] = 0.0
+        self._vhat[:] = 0.0
+        self._first = q0 is None
+
+    def step(self, q_true: ArrayLike) -> tuple[Array, Array]:
+        """Quantised positions (rad) and the velocity estimate (rad/s), as new arrays."""
+        q = self.quantise(q_true)
+        if self._first:
+            self._qprev[:] = q
+            self._xhat[:] = q
+            self._first = False
+        dt = self.dt
+        if self.params.velocity == "difference":
+            vraw = (q - self._qprev) / dt  # backward difference
+            if self._lp is None:
+                self._v[:] = vraw
+            else:
+                b0, b1, a1 = self._lp
+                self._v[:] = b0 * vraw + b1 * self._vraw_prev - a1 * self._v
+            self._vraw_prev[:] = vraw
+        else:
+            # alpha-beta observer: predict with constant velocity, correct with the residual
+            xpred = self._xhat + dt * self._vhat
+            r = q - xpred
+            self._xhat[:] = xpred + self.params.alpha * r
+            self._vhat += (self.params.beta / dt) * r
+            self._v[:] = self._vhat
+        self._qprev[:] = q
+        return q, self._v.copy()
