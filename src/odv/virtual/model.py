@@ -364,7 +364,7 @@ class VirtualModel:
     @property
     def a_OG_G(self) -> Array:
         """Inertial acceleration of G expressed in G: dv/dt + w x v (= F_G / m_d) [m/s^2]."""
-        return self._accel()[0:3] + np.cross(self._y[10:13], self._y[7:10])
+        return self._accel()[0:3] + _cross(self._y[10:13], self._y[7:10])
 
     @property
     def singular(self) -> bool:

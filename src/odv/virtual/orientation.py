@@ -95,7 +95,9 @@ def quaternion_torque(quat_CG_wxyz: Array, R_GC: Array, w_rel_G: Array, K: Array
     w = quat_CG_wxyz[0]
     qv = quat_CG_wxyz[1:]
     Kq = K @ qv
-    tau = -2.0 * (w * Kq - np.cross(qv, Kq))
+    cx = np.array([qv[1] * Kq[2] - qv[2] * Kq[1], qv[2] * Kq[0] - qv[0] * Kq[2],
+                   qv[0] * Kq[1] - qv[1] * Kq[0]])  # q_v x K q_v
+    tau = -2.0 * (w * Kq - cx)
     return tau - R_GC @ (D @ (R_GC.T @ w_rel_G))
 
 
