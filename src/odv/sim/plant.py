@@ -5,10 +5,9 @@ the attached :class:`odv.sim.operator.Operator` for the grip wrench at H, applie
 object with ``xfrc_applied`` and calls ``mj_step``. Everything it returns is *true*: the sensor
 models in :mod:`odv.sim.sensors` turn it into measurements.
 
-Timing: ``mj_step`` evaluates forces, accelerations and sensors at the state it starts from,
-then integrates. After :meth:`step`, ``q``/``qd``/``time`` are the new state while
-:meth:`sensor_wrench_E` and :meth:`operator_wrench_O` are the (mutually consistent) wrenches of
-the last substep, i.e. at ``time - physics_dt`` (0.5 ms by default). See docs/testbed_model.md.
+Timing: after :meth:`step` (and :meth:`reset`) the data is forward-evaluated at the new state:
+``q``, poses, twists, :meth:`sensor_wrench_E` and :meth:`operator_wrench_O` all refer to
+``time``; the F/T reading uses the torques of the period just ended. See docs/testbed_model.md.
 """
 
 from __future__ import annotations
@@ -37,6 +36,8 @@ class GripOperator(Protocol):
     def reset(self, p_OH: ArrayLike, phi_H: float) -> None: ...
 
     def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
+
+    def wrench(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
 
 
 def model_path() -> str:
@@ -98,10 +99,10 @@ class ScaraPlant:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self._qadr] = q0
         self.data.qvel[self._dadr] = qd0
-        mujoco.mj_forward(self.model, self.data)
         self._F_a_O[:] = 0.0
         self._F_const[:] = 0.0
         self._p_const = None
+        mujoco.mj_forward(self.model, self.data)
         if self._operator is not None:
             self._operator.reset(self.site_position("H"), self.phi_E)
 
@@ -130,32 +131,55 @@ class ScaraPlant:
 
     def enable_wall(self, enabled: bool = True, p_OW: ArrayLike | None = None) -> None:
         """Let the wall geom touch the object's geoms (and optionally move it to ``p_OW``)."""
-        self.model.geom_conaffinity[self._wall] = 2 if enabled else 0
+        aff = 2 if enabled else 0
+        self.model.geom_conaffinity[self._wall] = aff
+        # MuJoCo's broad phase also filters on the per-body OR of the geoms' bits
+        self.model.body_conaffinity[self.model.geom_bodyid[self._wall]] = aff
         if p_OW is not None:
-            self.model.geom_pos[self._wall] = val.finite_array("p_OW", p_OW, (3,))
+            mocap = self.model.body_mocapid[self.model.geom_bodyid[self._wall]]
+            self.data.mocap_pos[mocap] = val.finite_array("p_OW", p_OW, (3,))
+        mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ stepping
     def step(self, n_substeps: int = 1) -> None:
-        """Advance ``n_substeps`` physics steps, applying the operator's grip each substep."""
+        """Advance ``n_substeps`` physics steps, applying the operator's grip each substep.
+
+        Each substep: kinematics at the current state (``mj_step1``), the operator's grip
+        wrench from H's motion, ``xfrc_applied``, then dynamics, sensors and integration
+        (``mj_step2``). At the end a ``mj_forward`` evaluates the new state, so poses, twists,
+        the F/T sensor and the operator wrench all refer to ``time`` (with the torques of the
+        period just ended).
+        """
         m, d = self.model, self.data
-        xfrc = d.xfrc_applied[self._body_obj]
-        iH = self._site["H"]
         for _ in range(n_substeps):
-            if self._operator is not None:
-                p_OH = d.site_xpos[iH]
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, iH, self._vel6, 0)
-                # mj_objectVelocity returns [w; v] in world axes
-                self._F_a_O[:] = self._operator.step(
-                    p_OH, self._vel6[3:6], self.phi_E, float(self._vel6[2])
-                )
-                p_app = p_OH
+            mujoco.mj_step1(m, d)
+            self._apply_operator(advance=True)
+            mujoco.mj_step2(m, d)
+        mujoco.mj_step1(m, d)
+        self._apply_operator(advance=False)
+        mujoco.mj_forward(m, d)
+
+    def _apply_operator(self, advance: bool) -> None:
+        """Compute the operator wrench at the current (kinematics-evaluated) state, set xfrc."""
+        m, d = self.model, self.data
+        iH = self._site["H"]
+        p_OH = d.site_xpos[iH]
+        if self._operator is not None:
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, iH, self._vel6, 0)
+            # mj_objectVelocity returns [w; v] in world axes
+            args = (p_OH, self._vel6[3:6], self.phi_E, float(self._vel6[2]))
+            if advance:
+                self._F_a_O[:] = self._operator.step(*args)
             else:
-                self._F_a_O[:] = self._F_const
-                p_app = d.site_xpos[iH] if self._p_const is None else self._p_const
-            # xfrc_applied is [f; n] at the body's centre of mass (xipos), world axes
-            xfrc[:3] = self._F_a_O[:3]
-            xfrc[3:] = self._F_a_O[3:] + np.cross(p_app - d.xipos[self._body_obj], self._F_a_O[:3])
-            mujoco.mj_step(m, d)
+                self._F_a_O[:] = self._operator.wrench(*args)
+            p_app = p_OH
+        else:
+            self._F_a_O[:] = self._F_const
+            p_app = p_OH if self._p_const is None else self._p_const
+        # xfrc_applied is [f; n] at the body's centre of mass (xipos), world axes
+        xfrc = d.xfrc_applied[self._body_obj]
+        xfrc[:3] = self._F_a_O[:3]
+        xfrc[3:] = self._F_a_O[3:] + np.cross(p_app - d.xipos[self._body_obj], self._F_a_O[:3])
 
     # ------------------------------------------------------------------ state
     @property

@@ -32,9 +32,12 @@
 
     <!-- A wall for a later contact test: disabled (contype = conaffinity = 0). Enable with
          ScaraPlant.enable_wall(), which sets conaffinity = 2 so that it touches only the
-         object's geoms (contype = 2). -->
-    <geom name="wall" type="box" pos="0 -0.75 0" size="1.0 0.01 0.3" rgba="0.6 0.4 0.3 0.3"
-          contype="0" conaffinity="0"/>
+         object's geoms (contype = 2). It is a mocap body so that it can be moved at run time
+         (a moved world geom would leave MuJoCo's precomputed bounding volumes stale). -->
+    <body name="wall" mocap="true" pos="0 -0.75 0">
+      <geom name="wall" type="box" size="1.0 0.01 0.3" rgba="0.6 0.4 0.3 0.3"
+            contype="0" conaffinity="0"/>
+    </body>
 
     <body name="link1" pos="0 0 0">
       <joint name="j1" range="-2.9 2.9" armature="0.030" damping="0.2" frictionloss="1.0"/>
