@@ -121,7 +121,7 @@ def test_hand_trajectory_equals_an_independent_ode_solution():
         fg = P.grip_stiffness * x + P.grip_damping * v
         a = (P.arm_stiffness * (p_i - x) + P.arm_damping * (v_i - v) - fg) / P.hand_mass
         ng = P.grip_torsional_stiffness * psi + P.grip_torsional_damping * r
-        al = (P.wrist_stiffness * (psi_i - psi) + P.wrist_damping * (r_i - r) - ng)
+        al = P.wrist_stiffness * (psi_i - psi) + P.wrist_damping * (r_i - r) - ng
         return [*v, *a, r, al / P.hand_yaw_inertia]
 
     t = np.arange(n) * DT

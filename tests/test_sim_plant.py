@@ -134,9 +134,7 @@ def test_steps_seconds_without_warnings_or_nan(with_operator):
     _run_moving(p, 3.0, with_operator)
     assert p.time == pytest.approx(3.0)
     assert all(v == 0 for v in p.warnings().values()), p.warnings()
-    assert set(p.warnings()) == {
-        n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"
-    }
+    assert set(p.warnings()) == {n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"}
     assert np.isfinite(p.sensor_wrench_E()).all()
     assert np.linalg.norm(p.q - (0.0, 1.2, 0.9)) > 0.05  # it did move
 

@@ -110,7 +110,8 @@ class OperatorParams:
             object.__setattr__(self, "pivot", (float(piv[0]), float(piv[1])))
             if np.any(wp[:, 1:3] != 0.0):
                 raise ParameterError(
-                    "waypoints", "with a pivot, (a, b) must be 0 (the grip turns with dpsi)",
+                    "waypoints",
+                    "with a pivot, (a, b) must be 0 (the grip turns with dpsi)",
                     self.waypoints,
                 )
             if piv[0] == 0.0 and piv[1] == 0.0:
@@ -211,20 +212,33 @@ class Operator:
         )
 
     # ------------------------------------------------------------------ step
-    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
-        """Grip wrench on the object at H, [f; n] in O (N, N m); then advance the hand by dt.
+    def wrench(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
+        """The grip wrench on the object at H, [f; n] in O (N, N m), without advancing.
 
         ``p_OH``, ``v_OH_O``: position and velocity of the object's point H in O (only x, y
         are used); ``phi_H``, ``phid_H``: the object's heading about Z_O and its rate.
+        Returns the block's internal buffer (copy it to keep it).
         """
         P = self.params
-        p_i, v_i, _, psi_i, r_i, _ = self.intent(self.t)
+        F = self._F
         # grip spring-damper: the operator's wrench on the object (logged ground truth)
-        fx = P.grip_stiffness * (self.p_h[0] - p_OH[0]) + P.grip_damping * (self.v_h[0] - v_OH_O[0])
-        fy = P.grip_stiffness * (self.p_h[1] - p_OH[1]) + P.grip_damping * (self.v_h[1] - v_OH_O[1])
-        nz = P.grip_torsional_stiffness * (self.psi_h - phi_H) + P.grip_torsional_damping * (
+        F[0] = P.grip_stiffness * (self.p_h[0] - p_OH[0]) + P.grip_damping * (
+            self.v_h[0] - v_OH_O[0]
+        )
+        F[1] = P.grip_stiffness * (self.p_h[1] - p_OH[1]) + P.grip_damping * (
+            self.v_h[1] - v_OH_O[1]
+        )
+        F[5] = P.grip_torsional_stiffness * (self.psi_h - phi_H) + P.grip_torsional_damping * (
             self.r_h - phid_H
         )
+        return F
+
+    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
+        """:meth:`wrench` at the current state, then advance the hand by ``dt``."""
+        P = self.params
+        F = self.wrench(p_OH, v_OH_O, phi_H, phid_H)
+        fx, fy, nz = F[0], F[1], F[5]
+        p_i, v_i, _, psi_i, r_i, _ = self.intent(self.t)
         # arm impedance toward the intent, minus the grip reaction on the hand
         ax = (
             P.arm_stiffness * (p_i[0] - self.p_h[0]) + P.arm_damping * (v_i[0] - self.v_h[0]) - fx
@@ -243,8 +257,6 @@ class Operator:
         self.r_h += al * dt
         self.psi_h += self.r_h * dt
         self.t += dt
-        F = self._F
-        F[0], F[1], F[5] = fx, fy, nz
         return F
 
     def snapshot(self) -> dict[str, float]:

@@ -271,4 +271,3 @@ class ScaraPlant:
     def state_is_finite(self) -> bool:
         d = self.data
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-
