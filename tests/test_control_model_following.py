@@ -333,3 +333,40 @@ def test_singular_reference_is_flagged_and_bounded():
     assert ctrl.singular_count > 0 and ctrl.unreachable_count > 0
     ctrl.reset()
     assert ctrl.singular_count == 0 and ctrl.steps == 0
+
+
+# ------------------------------------------------------------------ with the MuJoCo plant
+def _run_mujoco(F=None, hfc=False, dob=False, T=0.6):
+    plant_mod = pytest.importorskip("odv.sim.plant")
+    pl = plant_mod.ScaraPlant(physics_dt=0.0005)
+    pl.reset(Q0, np.linalg.solve(PLANT.jacobian_E(Q0), circle(0.0)[1]))
+    ctrl = ModelFollowingController(
+        ControllerParams(handling_force_compensation=hfc, disturbance_cancellation=dob), DT
+    )
+    if F is not None:
+        pl.set_operator_wrench(F)  # constant, at H
+    err = []
+    for k in range(int(round(T / DT))):
+        x, xd, xdd = circle(k * DT)
+        F_hat = np.zeros(6)
+        if F is not None:  # the exact wrench moved from H to E (eq. 1): n_E = n + p_EH x f
+            p_EH = pl.site_position("H") - pl.site_position("E")
+            F_hat = np.concatenate([F[:3], F[3:] + np.cross(p_EH, F[:3])])
+        err.append(x - PLANT.fk_E(pl.q))
+        pl.set_torque(ctrl.step(pl.q, pl.qd, x, xd, xdd, F_hat))
+        pl.step(4)
+    assert not any(pl.warnings().values())
+    return np.abs(np.array(err[50:])).max(axis=0)
+
+
+def test_tracks_in_mujoco_and_compensation_works_there():
+    """MuJoCo plant (friction as constraints, implicit integration, rod as a welded body):
+    the nominal model is close enough for tens of micrometres on the circle; a 10 N push is
+    a visible disturbance, and handling-force compensation with the exact wrench removes it."""
+    base = _run_mujoco()
+    assert np.all(base < [1e-4, 1e-4, 3e-4])
+    F = np.array([10.0, -6.0, 0.0, 0.0, 0.0, 0.0])
+    pushed = _run_mujoco(F)
+    comp = _run_mujoco(F, hfc=True)
+    assert pushed[2] > 10 * base[2]
+    np.testing.assert_allclose(comp, base, rtol=0.05, atol=1e-6)
