@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from odv.spatial import E_zyz, E_zyz_inv, euler_zyz_from_R, quat_from_R, rot_y, skew, so3_exp
+from odv.spatial import E_zyz, E_zyz_inv, euler_zyz_from_R, rot_y, skew, so3_exp, unskew
 from odv.virtual.params import VirtualObjectParams
 
 Array = NDArray[np.float64]
@@ -59,6 +59,7 @@ def reference_rhs(
     R_CS = rot_y(-np.pi / 2)  # S: C rotated by -pi/2 about Y_C
     f_Ga, n_Ga = F_Ga_G[:3], F_Ga_G[3:]
 
+    P_T = 0.5 * np.trace(K_T) * np.eye(3) - K_T
     rotating_C = bool(np.any(w_OC_O))
     R_OC_fixed = np.array(R_OC0, dtype=float)
 
@@ -89,11 +90,11 @@ def reference_rhs(
             R_GS = R_SG.T
             tau = -(R_GS @ E @ D_T @ Einv @ w_rel_S) - R_GS @ E @ K_T @ phi_GC  # eq. (10)
         else:
-            q = quat_from_R(R_OC.T @ R_OG)
-            qw, qv = q[0], q[1:]
-            R_GC = R_GO @ R_OC
-            tau = (-2.0 * (qw * np.eye(3) - skew(qv)) @ K_T @ qv
-                   - R_GC @ D_T @ R_GC.T @ (R_SG.T @ w_rel_S))
+            # U = 2 q_v^T K q_v written on the matrix: U = tr(P (I - ^C R_G)) with
+            # P = tr(K)/2 I - K, whose body-frame gradient gives tau = -2 vee(skew(P ^C R_G)).
+            R_CG = R_OC.T @ R_OG
+            tau = (-2.0 * unskew(P_T @ R_CG)
+                   - R_CG.T @ D_T @ R_CG @ (R_SG.T @ w_rel_S))
         N_G = n_Ga - _cross(w, I_G @ w) + tau  # eq. (10)
         dy = np.empty(18)
         dy[0:3] = R_OG @ v  # eq. (8), first row
