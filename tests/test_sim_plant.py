@@ -139,7 +139,8 @@ def test_steps_seconds_without_warnings_or_nan(with_operator):
     assert np.linalg.norm(p.q - (0.0, 1.2, 0.9)) > 0.05  # it did move
 
 
-def test_nan_torque_is_reported_by_the_warning_counters():
+def test_nan_torque_is_reported_by_the_warning_counters(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT to the working directory
     p = ScaraPlant()
     p.set_torque([np.nan, 0.0, 0.0])
     p.step(2)
