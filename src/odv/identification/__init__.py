@@ -1,0 +1,60 @@
+"""Identification of a newly attached object from the wrist F/T sensor (docs/identification.md).
+
+The sensor wrench is linear in the object's ten inertial parameters (the Newton-Euler
+regressor, :mod:`.regressor`); :mod:`.least_squares` estimates them with the sensor bias on the
+identifiable subspace; :mod:`.signals` turns logs into regressor inputs by zero-phase filtered
+differentiation; :mod:`.excitation` gives a safe, informative SCARA trajectory; the result
+converts to the observer's parameters (:mod:`.parameters`) and writes them as TOML.
+"""
+
+from odv.identification.least_squares import (
+    PLANAR_IDENTIFIABLE,
+    SENSOR_SIGMA_DEFAULT,
+    IdentificationParams,
+    IdentifiedObject,
+    identify,
+    identify_from_pose_log,
+    identify_from_scara_log,
+)
+from odv.identification.parameters import (
+    R_EB_FRAMES_MD,
+    ConsistencyReport,
+    InertialParameters,
+)
+from odv.identification.regressor import (
+    BIAS_NAMES,
+    PARAMETER_NAMES,
+    THETA_NAMES,
+    regressor,
+    regressor_with_bias,
+    sensor_wrench,
+)
+from odv.identification.signals import (
+    DifferentiationParams,
+    MotionSamples,
+    samples_from_pose_log,
+    samples_from_scara_log,
+)
+
+__all__ = [
+    "BIAS_NAMES",
+    "PARAMETER_NAMES",
+    "PLANAR_IDENTIFIABLE",
+    "R_EB_FRAMES_MD",
+    "SENSOR_SIGMA_DEFAULT",
+    "THETA_NAMES",
+    "ConsistencyReport",
+    "DifferentiationParams",
+    "IdentificationParams",
+    "IdentifiedObject",
+    "InertialParameters",
+    "MotionSamples",
+    "identify",
+    "identify_from_pose_log",
+    "identify_from_scara_log",
+    "regressor",
+    "regressor_with_bias",
+    "samples_from_pose_log",
+    "samples_from_scara_log",
+    "sensor_wrench",
+]
