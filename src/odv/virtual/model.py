@@ -415,15 +415,15 @@ class VirtualModel:
         v, w = self._y[7:10], self._y[10:13]
         acc = self._accel()
         dw = acc[3:6]
-        a_G = acc[0:3] + np.cross(w, v)
-        wxr = np.cross(w, r)
+        a_G = acc[0:3] + _cross(w, v)
+        wxr = _cross(w, r)
         R_OX = R.copy() if R_GX is None else R @ np.asarray(R_GX, dtype=float)
         return PointState(
             p_OX=self._y[0:3] + R @ r,
             R_OX=R_OX,
             v_OX_O=R @ (v + wxr),
             w_OX_O=R @ w,
-            a_OX_O=R @ (a_G + np.cross(dw, r) + np.cross(w, wxr)),
+            a_OX_O=R @ (a_G + _cross(dw, r) + _cross(w, wxr)),
             dw_OX_O=R @ dw,
         )
 
