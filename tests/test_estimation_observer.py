@@ -350,3 +350,13 @@ def test_snapshot_and_repeatability():
     obs = HandlingWrenchObserver(P, DT)
     snap = obs.snapshot()
     assert snap.F_Ba_B_hat.shape == (6,) and np.all(snap.F_Ba_B_hat == 0.0)
+
+
+def test_core_import_pulls_in_neither_mujoco_nor_matplotlib():
+    import subprocess
+    import sys
+
+    code = ("import sys, odv.estimation; "
+            "print(any(m.split('.')[0] in ('mujoco', 'matplotlib') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

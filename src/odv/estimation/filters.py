@@ -1,7 +1,8 @@
 """The DOB's filters Q_i(s) (eq. 18) and pseudo-differentiators s*Q_i(s) (eqs. 20, 22).
 
 Continuous filters are written as algebra on ``control.tf('s')`` and discretised with
-``control.sample_system``. The default method is the first-order hold ("foh", the
+``control.sample_system`` (python-control is imported on first use: it pulls in matplotlib).
+The default method is the first-order hold ("foh", the
 triangle-hold equivalent): it is exact at DC, its phase error stays below 0.6 deg up to a
 quarter of the sample rate for the paper's numbers (omega_n = 2*pi*10 rad/s, zeta = 1.2,
 dt = 2 ms), and its magnitude error stays below 1 dB up to about 90 Hz (1.7 dB for Q, 2.1 dB
@@ -14,13 +15,23 @@ one call per step.
 
 from __future__ import annotations
 
-import control as ct
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from odv.errors import ParameterError
 
+if TYPE_CHECKING:
+    import control as ct
+
 Array = NDArray[np.float64]
+
+
+def _ct():  # python-control imports matplotlib: keep it out of ``import odv.estimation``
+    import control
+
+    return control
 
 #: Discretisation methods accepted by :func:`discretise` (python-control names).
 DISCRETISATIONS = ("foh", "tustin", "zoh")
@@ -28,13 +39,13 @@ DISCRETISATIONS = ("foh", "tustin", "zoh")
 
 def q_filter(omega_n: float, zeta: float) -> ct.TransferFunction:
     """Q(s) = omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2), eq. (18). Unit DC gain."""
-    s = ct.tf("s")
+    s = _ct().tf("s")
     return omega_n**2 / (s**2 + 2.0 * zeta * omega_n * s + omega_n**2)
 
 
 def sq_filter(omega_n: float, zeta: float) -> ct.TransferFunction:
     """s Q(s): the pseudo-differentiator of eqs. (20), (22) (Q applied to the derivative)."""
-    return ct.tf("s") * q_filter(omega_n, zeta)
+    return _ct().tf("s") * q_filter(omega_n, zeta)
 
 
 def discretise(G: ct.TransferFunction, dt: float, method: str = "foh") -> tuple[Array, Array]:
@@ -45,7 +56,7 @@ def discretise(G: ct.TransferFunction, dt: float, method: str = "foh") -> tuple[
     if method not in DISCRETISATIONS:
         raise ParameterError("discretisation", f"must be one of {', '.join(DISCRETISATIONS)}",
                              method)
-    Gd = ct.sample_system(G, dt, method=method)
+    Gd = _ct().sample_system(G, dt, method=method)
     num = np.atleast_1d(np.asarray(Gd.num[0][0], dtype=float))
     den = np.atleast_1d(np.asarray(Gd.den[0][0], dtype=float))
     if den.size > 3 or num.size > den.size:
