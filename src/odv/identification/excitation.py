@@ -41,14 +41,17 @@ ISO_REDUCED_SPEED = 0.25
 OBJECT_ENVELOPE_E = ((0.0, 0.0, 0.0), (0.04, 0.0, 0.0), (-0.04, 0.0, 0.0),
                      (0.04, -0.45, 0.0), (-0.04, -0.45, 0.0))
 Q0 = (0.0, 1.2, 0.9)
+#: Magnitudes against which the design weighs the standard errors of m (kg), m c (kg m) and
+#: I_xz, I_yz, I_zz (kg m^2): 1 kg, 1 kg x 1 cm, 0.01 kg m^2 (the rod's I_zz about its COM).
+PARAMETER_SCALES = (1.0, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01)
 
 # Design found by optimize_excitation(n_harmonics=5, period_s=4.0, n_periods=5, seed=1,
-# maxiter=100) (77 s on one core), rounded to 1e-6 rad/s: harmonics 2..5 of a and b per joint
+# maxiter=100) (133 s on one core), rounded to 1e-6 rad/s: harmonics 2..5 of a and b per joint
 # (rad/s); harmonic 1 follows from the start-at-rest constraints. See docs/identification.md.
 _DEFAULT_FREE = (
-    ((0.058462, 0.129748, 0.221219, -0.424208), (0.066276, 0.102665, 0.136126, -0.203196)),
-    ((-0.11531, -0.256984, -0.458956, 0.862436), (0.034423, 0.071015, 0.143527, -0.171413)),
-    ((0.060738, 0.127613, 0.235881, -0.439013), (-0.102654, -0.170703, -0.28059, 0.374872)),
+    ((0.005858, -0.009817, -0.005132, -0.000255), (0.094858, 0.173309, 0.326505, -0.410912)),
+    ((-0.134555, -0.1298, -0.093499, 0.571572), (-0.0788, -0.260287, -0.613429, 0.696224)),
+    ((0.211285, 0.154703, -0.086221, -0.620458), (-0.032974, 0.059141, 0.295961, -0.279695)),
 )
 DEFAULT_PERIOD_S = 4.0
 DEFAULT_N_PERIODS = 5
@@ -266,10 +269,21 @@ def optimize_excitation(
     def traj_of(x: Array) -> FourierExcitation:
         return FourierExcitation(ExcitationParams.from_free(x, K, **kw))
 
+    ok = np.array([n not in ("I_xx", "I_xy", "I_yy") for n in THETA_NAMES])
+    ref = np.asarray(PARAMETER_SCALES)[ok[:10]]
+
     def cost(x: Array) -> float:
+        # eq. X2: worst relative Cramer-Rao standard error of the 7 inertial unknowns (per
+        # sqrt(sample), weighted by PARAMETER_SCALES) plus a little of log(cond)
         A = _regressor_samples(traj_of(x), t)
+        Aw = (A / sig[None, :, None]).reshape(-1, 16)[:, ok]
+        M = Aw.T @ Aw
+        try:
+            sd = np.sqrt(np.diag(np.linalg.inv(M)))[:7] * np.sqrt(len(t))
+        except np.linalg.LinAlgError:
+            return 50.0
         cond = _solve(A, np.zeros(A.shape[:2]), sig, prm)[5]
-        return float(np.log(cond)) if np.isfinite(cond) else 50.0
+        return float(np.log(np.max(sd / ref)) + 0.1 * np.log(cond))
 
     def cons(x: Array) -> Array:
         q, qd, qdd = traj_of(x)(t)

@@ -38,7 +38,7 @@ def scara_kinematics(
     th, thd, thdd = _cumulative(q), _cumulative(qd), _cumulative(qdd)
     L = np.asarray(lengths, dtype=float)
     c, s = np.cos(th), np.sin(th)
-    # Each link's contribution: l (c, s); velocity l thd (-s, c); accel l (thdd (-s, c) - thd^2 (c, s)).
+    # link i adds l (c, s); velocity l thd (-s, c); accel l (thdd (-s, c) - thd^2 (c, s))
     px, py = L * c, L * s
     vx, vy = -L * thd * s, L * thd * c
     ax = L * (-thdd * s - thd**2 * c)
