@@ -61,17 +61,27 @@ def virtual_params_at(scenario: Scenario, R_OG: np.ndarray, p_OG: np.ndarray):
     return dataclasses.replace(scenario.virtual_object, R_OC=R_OG, p_OC=p_OG)
 
 
+def make_plant(scenario: Scenario):
+    """The MuJoCo plant of a scenario, at its initial configuration, with its real object."""
+    from odv.sim.plant import ScaraPlant  # MuJoCo only here
+
+    rp = scenario.run
+    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
+    obj = scenario.object
+    if not obj.is_default:
+        plant.set_object_inertial(obj.mass, obj.p_EB_E, obj.inertia_B, L.R_EB)
+    plant.reset(rp.q0)
+    return plant
+
+
 def run_scenario(
     scenario: Scenario, progress: Callable[[float], None] | None = None
 ) -> RunResult:
     """Run the closed loop for ``scenario.run.duration``; ``progress(fraction)`` is called
     about a hundred times."""
-    from odv.sim.plant import ScaraPlant  # MuJoCo only here
-
     rp = scenario.run
     dt = rp.control_dt
-    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
-    plant.reset(rp.q0)
+    plant = make_plant(scenario)
     operator = Operator(scenario.operator, rp.physics_dt)
     plant.set_operator(operator)
 
@@ -173,11 +183,8 @@ def simulate_ideal(scenario: Scenario, duration: float | None = None) -> IdealRe
     Starts from the same pose as the closed-loop run; the hand model is integrated at the
     physics rate together with the virtual model, so the operator reacts to the ideal object.
     """
-    from odv.sim.plant import ScaraPlant
-
     rp = scenario.run
-    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
-    plant.reset(rp.q0)
+    plant = make_plant(scenario)
     R_OG0, p_OG0 = plant.pose_OG()
     h = rp.physics_dt
     vim = VirtualModel(virtual_params_at(scenario, R_OG0, p_OG0), h)

@@ -78,6 +78,34 @@ class RunParams:
 
 
 @dataclass(frozen=True)
+class ObjectParams:
+    """The real object in the simulator (the truth), independent of what the observer assumes.
+
+    Empty (the default) keeps the packaged model's rod (Table III). ``mass`` (kg), ``p_EB_E``
+    (m, centre of gravity from E in E) and ``inertia_B`` (kg m^2 about B in B's axes, 3 or
+    3x3) must then be given together; B's axes are those of docs/frames.md.
+    """
+
+    mass: float | None = None
+    p_EB_E: Any = None
+    inertia_B: Any = None
+
+    def __post_init__(self) -> None:
+        given = [x is not None for x in (self.mass, self.p_EB_E, self.inertia_B)]
+        if any(given) and not all(given):
+            raise ParameterError("mass", "mass, p_EB_E and inertia_B must be given together",
+                                 self.mass)
+        if all(given):
+            object.__setattr__(self, "mass", val.positive("mass", self.mass, "kg"))
+            object.__setattr__(self, "p_EB_E", val.finite_array("p_EB_E", self.p_EB_E, (3,)))
+            object.__setattr__(self, "inertia_B", val.inertia("inertia_B", self.inertia_B))
+
+    @property
+    def is_default(self) -> bool:
+        return self.mass is None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """The whole run. ``name`` and ``description`` are for reports."""
 
@@ -90,6 +118,7 @@ class Scenario:
     sensor: ForceTorqueSensorParams = field(default_factory=ForceTorqueSensorParams)
     encoders: EncoderParams = field(default_factory=EncoderParams)
     operator: OperatorParams = field(default_factory=OperatorParams)
+    object: ObjectParams = field(default_factory=ObjectParams)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:

@@ -129,6 +129,33 @@ class ScaraPlant:
         self._F_const[:] = val.finite_array("F_a_O", F_a_O, (6,))
         self._p_const = None if p_OH is None else val.finite_array("p_OH", p_OH, (3,)).copy()
 
+    def set_object_inertial(
+        self, mass: float, p_EB_E: ArrayLike, inertia_B: ArrayLike, R_EB: ArrayLike
+    ) -> None:
+        """Replace the real object's mass (kg), centre of gravity p_EB_E (m, in E) and inertia
+        ^B I_B about it (kg m^2, in B axes with B's orientation R_EB in E).
+
+        The object body's frame is E, so MuJoCo's ``body_ipos`` is p_EB_E; the inertia is
+        diagonalised (principal axes -> ``body_iquat``). Geoms (looks, contacts) are unchanged.
+        """
+        from odv.spatial import quat_from_R
+
+        m = val.positive("object.mass", mass, "kg")
+        p = val.finite_array("object.p_EB_E", p_EB_E, (3,))
+        I_E = np.asarray(R_EB, float) @ val.inertia("object.inertia_B", inertia_B) \
+            @ np.asarray(R_EB, float).T
+        moments, axes = np.linalg.eigh(I_E)
+        if np.linalg.det(axes) < 0.0:
+            axes[:, 0] = -axes[:, 0]
+        b = self._body_obj
+        self.model.body_mass[b] = m
+        self.model.body_ipos[b] = p
+        self.model.body_inertia[b] = moments
+        self.model.body_iquat[b] = quat_from_R(axes)
+        self.object_mass = m
+        mujoco.mj_setConst(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
     def enable_wall(self, enabled: bool = True, p_OW: ArrayLike | None = None) -> None:
         """Let the wall geom touch the object's geoms (and optionally move it to ``p_OW``)."""
         aff = 2 if enabled else 0
