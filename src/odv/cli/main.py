@@ -10,7 +10,7 @@ from odv import __version__
 from odv.errors import ParameterError
 
 # Subcommand modules: each defines register(subparsers) and keeps its imports light.
-_COMMANDS = ("odv.cli.analyze",)
+_COMMANDS = ("odv.cli.analyze", "odv.cli.simulate",)
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(

@@ -141,7 +141,7 @@ def animation_gif(result: RunResult, fps: int = 20, max_seconds: float | None = 
     (hand,) = ax.plot([], [], "s", color="tab:red", ms=7, label="operator's hand (H)")
     title = ax.set_title("")
     ax.legend(loc="upper left", fontsize=7)
-    l1, l2 = kin.params.l1, kin.params.l2
+    l1, l2 = kin.l1, kin.l2
 
     def draw(k: int):
         q1, q2, _ = q[k]

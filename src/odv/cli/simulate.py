@@ -1,0 +1,73 @@
+"""``odv simulate`` (one scenario) and ``odv reproduce`` (the paper's results)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run one closed-loop scenario (MuJoCo SCARA, sensors, operator, controller)",
+        description=(
+            "Run a scenario file (or a built-in name: E1, E2) and write DIR/log.csv (columns "
+            "and units in docs/experiments.md), DIR/metrics.json and the figures."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value, e.g. --set observer.method='\"easy\"' "
+                        "or --set sensor.delay_samples=5 (repeatable)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default results/<scenario name>)")
+    p.add_argument("--no-ideal", action="store_true",
+                   help="skip the ideal-object run (no rendering-fidelity metric)")
+    p.add_argument("--gif", action="store_true", help="also write a top-view animation")
+    p.set_defaults(run=_simulate)
+
+    r = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper: 1-DOF analysis, E1 and E2 with both estimators, report.md",
+        description=(
+            "The main job (make reproduce): the 1-DOF analysis (Figs. 7, 8, the stability "
+            "map), E1 and E2 with the DOB and the easy estimate, each with an ideal and a "
+            "realistic sensor, the study of when the easy estimate goes unstable, the effect of "
+            "disturbance cancellation and handling-force compensation, and DIR/report.md "
+            "setting each claim of the paper beside odv's result."
+        ),
+    )
+    r.add_argument("--out", default="results", metavar="DIR", help="output directory")
+    r.add_argument("--quick", action="store_true",
+                   help="shorter runs and smaller studies (for a smoke test)")
+    r.set_defaults(run=_reproduce)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from odv.cli.progress import Progress
+    from odv.errors import ParameterError
+    from odv.experiments.outputs import metrics_table, write_run
+    from odv.experiments.runner import run_scenario, simulate_ideal
+    from odv.experiments.scenario import load_scenario
+
+    for item in args.overrides:
+        if "=" not in item:
+            raise ParameterError("--set", "must look like key=value", item)
+    scenario = load_scenario(args.scenario, args.overrides)
+    out = Path(args.out or Path("results") / scenario.name)
+    bar = Progress(f"simulate {scenario.name}")
+    result = run_scenario(scenario, progress=bar)
+    bar.done("(diverged: " + result.divergence_reason + ")" if result.diverged else "")
+    ideal = None if args.no_ideal else simulate_ideal(scenario)
+    metrics = write_run(out, result, ideal, animation=args.gif)
+    print(metrics_table([(f"{scenario.name} {scenario.observer.method}", metrics)]))
+    print(f"wrote {out}/")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from odv.experiments.reproduce import reproduce
+
+    reproduce(args.out, quick=args.quick)
+    return 0
