@@ -1,0 +1,20 @@
+"""Safety: run-time supervisor, bumpless parameter changes, fault injection, fault campaign.
+
+``Supervisor``/``SupervisorParams`` (:mod:`odv.safety.supervisor`) detect faults and run the
+safe stop; :class:`SupervisedControlCycle` puts them around :class:`odv.cycle.ControlCycle`;
+:mod:`odv.safety.faults` injects faults into a simulated run; :mod:`odv.safety.campaign` runs
+the campaign of docs/reliability.md. No MuJoCo is imported here (only by the campaign runner).
+"""
+
+from odv.safety.supervised import SupervisedControlCycle, set_virtual_params
+from odv.safety.supervisor import FAULTS, FaultEvent, Supervisor, SupervisorParams, rk4_stable
+
+__all__ = [
+    "FAULTS",
+    "FaultEvent",
+    "SupervisedControlCycle",
+    "Supervisor",
+    "SupervisorParams",
+    "rk4_stable",
+    "set_virtual_params",
+]

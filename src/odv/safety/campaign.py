@@ -1,0 +1,224 @@
+"""The fault-injection campaign: supervised closed-loop runs with one fault each.
+
+``python -m odv.safety.campaign --out docs/`` runs every fault of :data:`CAMPAIGN` on the base
+scenario (E2's disc turned by +-0.3 rad, 3 s), compares each run with the fault-free run and
+writes ``reliability_table.md`` (the table of docs/reliability.md) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from odv.cycle import ControlCycle
+from odv.experiments.scenario import Scenario, load_scenario
+from odv.safety.faults import Fault, PlantFaults, StampedSensor
+from odv.safety.supervised import SupervisedControlCycle
+from odv.safety.supervisor import FAULTS, NORMAL, SupervisorParams, object_points_E
+
+#: (name, fault, expected detections: any of these codes; () = nothing should be detected)
+CAMPAIGN: tuple[tuple[str, Fault, tuple[str, ...]], ...] = (
+    ("none", Fault("none"), ()),
+    ("sensor NaN burst (50 ms)", Fault("nan_burst", 1.0, 0.05), ("ft_nonfinite",)),
+    ("sensor freeze (100 ms)", Fault("freeze", 1.0, 0.1), ("ft_stale", "ft_delay")),
+    ("delay spike 20 ms (100 ms)", Fault("delay_spike", 1.0, 0.1, 0.02), ("ft_delay",)),
+    ("bias jump 5 N on f_x (0.5 s)", Fault("bias_jump", 1.0, 0.5, 5.0, 0), ()),
+    ("sensor saturation f_y (50 ms)", Fault("saturation", 1.0, 0.05, 0.0, 1), ("ft_saturated",)),
+    ("operator lets go at speed", Fault("operator_release", 0.9, math.inf), ()),
+    ("wall strike (MuJoCo contact)", Fault("wall_strike", 0.5, 1.5, 0.005),
+     ("ft_saturated", "operator_wrench", "tracking", "ref_accel")),
+    ("observer mass +30 %", Fault("observer_mass", 0.0, math.inf, 1.3), ()),
+    ("observer mass -30 %", Fault("observer_mass", 0.0, math.inf, 0.7), ()),
+    ("joint 1 torque saturated at 1 N m (0.3 s)", Fault("torque_saturation", 1.0, 0.3, 1.0, 0),
+     ("tracking", "joint_torque")),
+    ("virtual mass 0.1 kg requested", Fault("tiny_virtual_mass", 1.0, math.inf, 0.1),
+     ("params_rejected",)),
+    ("virtual mass 0.1 kg from the start", Fault("tiny_virtual_mass", 0.0, math.inf, 0.1),
+     ("vim_energy", "ref_speed", "ref_accel", "operator_wrench")),
+)
+
+
+def base_scenario(duration: float = 3.0) -> Scenario:
+    """E2 (disc on a spindle at C), turned by 0.3 rad and back: inside 250 mm/s everywhere."""
+    sc = load_scenario("E2")
+    op = dataclasses.replace(sc.operator, waypoints=((1.0, 0.0, 0.0, 0.3), (2.2, 0.0, 0.0, 0.0)))
+    return sc.replace(operator=op, run=dataclasses.replace(sc.run, duration=duration))
+
+
+@dataclass
+class RunRecord:
+    name: str
+    t: np.ndarray
+    p_OE: np.ndarray  # (n, 2) true
+    speed: np.ndarray  # (n,) largest true speed of E, H, B, far end [m/s]
+    tau: np.ndarray  # (n, 3) commanded
+    mode: list[str]
+    nonfinite: bool
+    warnings: dict[str, int]
+    events: list = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+    q_max: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    contacts: int = 0
+    final_mode: str = NORMAL
+
+
+def run_supervised(scenario: Scenario, faults: tuple[Fault, ...] = (),
+                   params: SupervisorParams | None = None, name: str = "") -> RunRecord:
+    """One supervised closed-loop run with ``faults`` injected."""
+    from odv.sim.operator import Operator
+    from odv.sim.plant import ScaraPlant
+    from odv.sim.sensors import Encoders, ForceTorqueSensor
+
+    for f in faults:
+        if f.kind == "observer_mass":
+            obs = dataclasses.replace(scenario.observer, mass=scenario.observer.mass * f.value)
+            scenario = scenario.replace(observer=obs)
+    rp = scenario.run
+    dt = rp.control_dt
+    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
+    plant.reset(rp.q0)
+    plant.set_operator(Operator(scenario.operator, rp.physics_dt))
+    sensor = StampedSensor(ForceTorqueSensor(scenario.sensor, dt), faults)
+    encoders = Encoders(scenario.encoders, dt)
+    encoders.reset(rp.q0)
+    vparams = scenario.virtual_object
+    late_mass = [f for f in faults if f.kind == "tiny_virtual_mass" and f.t0 > 0.0]
+    for f in faults:
+        if f.kind == "tiny_virtual_mass" and f.t0 <= 0.0:
+            vparams = dataclasses.replace(vparams, mass=f.value)
+    cycle = ControlCycle(vparams, scenario.observer, scenario.controller, dt,
+                         planar_mask=rp.planar_mask == "paper")
+    sp = params or SupervisorParams(ft_range=scenario.sensor.range)
+    sup = SupervisedControlCycle(cycle, sp)
+    F0, _, _ = sensor.step(plant.sensor_wrench_E(), 0.0)
+    sup.reset(rp.q0, F0)
+    pf = PlantFaults(plant, faults)
+    pts = np.array(object_points_E())
+    n = rp.n_steps
+    t_log, p_log, s_log = np.zeros(n), np.zeros((n, 2)), np.zeros(n)
+    tau_log = np.zeros((n, 3))
+    modes: list[str] = []
+    tau = np.zeros(3)
+    nonfinite = False
+    q_max = np.zeros(3)
+    contacts = 0
+    for k in range(n):
+        t = k * dt
+        plant.set_torque(pf.before_step(t, tau))
+        plant.step(rp.substeps)
+        contacts += int(plant.data.ncon)
+        t = plant.time
+        F, seq, stamp = sensor.step(plant.sensor_wrench_E(), t)
+        q_m, qd_m = encoders.step(plant.q)
+        for f in late_mass:
+            if abs(t - f.t0) < 0.5 * dt:
+                sup.set_virtual_params(dataclasses.replace(scenario.virtual_object,
+                                                           mass=f.value))
+        tau = sup.step(q_m, qd_m, F, t, seq, stamp).copy()
+        if not (np.isfinite(tau).all() and plant.state_is_finite()):
+            nonfinite = True
+            break
+        R_OE, p_OE = plant.pose_OE()
+        tw = plant.twist_OB_O()
+        v_B, w = tw[:3], tw[3:]
+        _, p_OB = plant.pose_OB()
+        r = (R_OE[:2, :2] @ pts.T).T + p_OE[:2] - p_OB[:2]  # points from B, in O
+        vx = v_B[0] - w[2] * r[:, 1]
+        vy = v_B[1] + w[2] * r[:, 0]
+        t_log[k], p_log[k], s_log[k] = t, p_OE[:2], float(np.sqrt(vx * vx + vy * vy).max())
+        tau_log[k] = tau
+        modes.append(sup.mode)
+        q_max = np.maximum(q_max, np.abs(plant.q))
+    m = len(modes)
+    s = sup.supervisor
+    return RunRecord(name, t_log[:m], p_log[:m], s_log[:m], tau_log[:m], modes, nonfinite,
+                     plant.warnings(), list(s.events), dict(s.fault_counts), q_max, contacts,
+                     sup.mode)
+
+
+@dataclass
+class CampaignRow:
+    name: str
+    expected: tuple[str, ...]
+    detected: list[str]
+    max_deviation: float  # m, E's true position vs the fault-free run
+    max_speed: float  # m/s, true, any of E, H, B, far end
+    recovered: bool
+    nonfinite: bool
+    warnings: int
+    first_detection: float | None
+    record: RunRecord
+
+    @property
+    def detection_ok(self) -> bool:
+        if not self.expected:
+            return True
+        return any(code in self.detected for code in self.expected)
+
+
+def evaluate(name: str, fault: Fault, expected: tuple[str, ...], nominal: RunRecord,
+             scenario: Scenario) -> CampaignRow:
+    rec = run_supervised(scenario, (fault,) if fault.kind != "none" else (), name=name)
+    m = min(len(rec.t), len(nominal.t))
+    dev = float(np.max(np.linalg.norm(rec.p_OE[:m] - nominal.p_OE[:m], axis=1))) if m else 0.0
+    detected = [c for c in FAULTS if rec.counts.get(c, 0)]
+    faults_ev = [e for e in rec.events if e.kind in ("fault", "rejected")]
+    recovered = rec.final_mode == NORMAL and not rec.nonfinite
+    return CampaignRow(name, expected, detected, dev, float(rec.speed.max(initial=0.0)),
+                       recovered, rec.nonfinite, sum(rec.warnings.values()),
+                       faults_ev[0].time if faults_ev else None, rec)
+
+
+def run_campaign(duration: float = 3.0, names: list[str] | None = None) -> list[CampaignRow]:
+    sc = base_scenario(duration)
+    nominal = run_supervised(sc, name="nominal")
+    rows = []
+    for name, fault, expected in CAMPAIGN:
+        if names and name not in names:
+            continue
+        rows.append(evaluate(name, fault, expected, nominal, sc))
+    return rows
+
+
+def markdown_table(rows: list[CampaignRow]) -> str:
+    lines = [
+        "| fault | expected | detected (first at) | max deviation of E [mm] | max point speed "
+        "[mm/s] | recovered | NaN | MuJoCo warnings |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        det = ", ".join(r.detected) or "none"
+        if r.first_detection is not None:
+            det += f" ({r.first_detection:.3f} s)"
+        lines.append(
+            f"| {r.name} | {', '.join(r.expected) or 'nothing'} | {det} | "
+            f"{1e3 * r.max_deviation:.1f} | {1e3 * r.max_speed:.0f} | "
+            f"{'yes' if r.recovered else 'no'} | {'yes' if r.nonfinite else 'no'} | "
+            f"{r.warnings} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m odv.safety.campaign",
+                                 description="Run the fault-injection campaign, write the table.")
+    ap.add_argument("--out", default="docs", help="folder for reliability_table.md (docs)")
+    ap.add_argument("--duration", type=float, default=3.0, help="simulated s per run (3)")
+    args = ap.parse_args(argv)
+    from pathlib import Path
+
+    from odv.config import write_atomic
+
+    rows = run_campaign(args.duration)
+    text = markdown_table(rows)
+    write_atomic(Path(args.out) / "reliability_table.md", text)
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
