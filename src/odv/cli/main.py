@@ -10,10 +10,25 @@ from odv import __version__
 from odv.errors import ParameterError
 
 # Subcommand modules: each defines register(subparsers) and keeps its imports light.
-_COMMANDS = ("odv.cli.analyze", "odv.cli.simulate",)
+_COMMANDS = ("odv.cli.analyze", "odv.cli.simulate", "odv.cli.identify",)
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's usage errors as one line, ``error: <flag>: <problem> (got <value>)``, exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        import re
+
+        m = re.match(r"argument (\S+?)(?:/\S+)?: ([^:]*?)(?:: '([^']*)'(.*))?$", message)
+        if m:
+            flag, problem, value, rest = m.groups()
+            got = f" (got {value!r})" if value is not None else ""
+            message = f"{flag}: {problem}{(rest or '').rstrip()}{got}"
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="odv",
         description=(
             "Object dynamics virtualization: a robot makes a jointly carried object feel like a "

@@ -158,5 +158,5 @@ def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> Scen
     try:
         return from_mapping(Scenario, data)
     except ParameterError as err:
-        raise err.within(source=str(name_or_path) if overrides is None else
+        raise err.within(source=str(name_or_path) if not overrides else
                          f"{name_or_path} (with --set)") from None
