@@ -75,3 +75,7 @@ def columns_markdown() -> str:
     rows = ["| column | unit | meaning |", "|---|---|---|"]
     rows += [f"| `{n}` | {u} | {m} |" for n, u, m in COLUMNS]
     return "\n".join(rows)
+
+
+if __name__ == "__main__":  # python -m odv.experiments.log  (the table in docs/experiments.md)
+    print(columns_markdown())
