@@ -111,7 +111,7 @@ def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
     return _png(plt, fig)
 
 
-def animation_gif(result: RunResult, fps: int = 20, max_seconds: float | None = None) -> bytes:
+def animation_gif(result: RunResult, fps: int = 12, max_seconds: float | None = None) -> bytes:
     """Top view of the robot, the real rod and the virtual disc (G, radius 0.15 m)."""
     plt = _pyplot()
     from matplotlib.animation import FuncAnimation, PillowWriter

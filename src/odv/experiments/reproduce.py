@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -56,22 +59,31 @@ def _short(scenario: Scenario, duration: float) -> Scenario:
     return scenario.replace(run=dataclasses.replace(scenario.run, duration=duration))
 
 
+def _pool_map(fn, jobs: list) -> list:
+    """``[fn(*job) for job in jobs]`` on every core (the runs are independent)."""
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers <= 1:
+        return [fn(*job) for job in jobs]
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        return list(pool.map(fn, *zip(*jobs, strict=True)))
+
+
+def _easy_case(m_d: float, delay: int, method: str, duration: float) -> dict:
+    sc = load_scenario("E1", [f"sensor.delay_samples={delay}", f"observer.method=\"{method}\""])
+    sc = _short(scaled_virtual_mass(sc, m_d), duration)
+    res = run_scenario(sc)
+    return {
+        "virtual_mass_kg": m_d, "mass_ratio": m_d / sc.observer.mass,
+        "delay_samples": delay, "estimator": method, "diverged": res.diverged,
+        "divergence_time_s": res.divergence_time, "reason": res.divergence_reason,
+    }
+
+
 def easy_instability_study(duration: float, delays, masses) -> list[dict]:
     """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass."""
-    rows = []
-    for m_d in masses:
-        for delay in delays:
-            for method in ESTIMATORS:
-                sc = load_scenario("E1", [f"sensor.delay_samples={delay}",
-                                          f"observer.method=\"{method}\""])
-                sc = _short(scaled_virtual_mass(sc, m_d), duration)
-                res = run_scenario(sc)
-                rows.append({
-                    "virtual_mass_kg": m_d, "mass_ratio": m_d / sc.observer.mass,
-                    "delay_samples": delay, "estimator": method, "diverged": res.diverged,
-                    "divergence_time_s": res.divergence_time, "reason": res.divergence_reason,
-                })
-    return rows
+    jobs = [(m_d, d, method, duration) for m_d in masses for d in delays for method in ESTIMATORS]
+    return _pool_map(_easy_case, jobs)
 
 
 FEATURES = {
@@ -83,24 +95,39 @@ FEATURES = {
 }
 
 
-def features_study(duration: float, delays) -> list[dict]:
-    """E2: tracking and stability with each controller feature on, at several sensor delays."""
+def _features_case(label: str, delay: int, duration: float) -> dict:
     from odv.experiments.metrics import compute_metrics
 
-    rows = []
-    for delay in delays:
-        for label, sets in FEATURES.items():
-            sc = _short(load_scenario("E2", [f"sensor.delay_samples={delay}", *sets]), duration)
-            res = run_scenario(sc)
-            m = compute_metrics(res)
-            rows.append({
-                "features": label, "delay_samples": delay, "diverged": res.diverged,
-                "divergence_time_s": res.divergence_time,
-                "position_rms_mm": m["tracking"]["position_rms_m"] * 1e3,
-                "heading_rms_mrad": m["tracking"]["heading_rms_rad"] * 1e3,
-                "peak_tau_Nm": m["torque"]["peak_abs_Nm"],
-            })
-    return rows
+    sets = FEATURES[label]
+    sc = _short(load_scenario("E2", [f"sensor.delay_samples={delay}", *sets]), duration)
+    res = run_scenario(sc)
+    m = compute_metrics(res)
+    return {
+        "features": label, "delay_samples": delay, "diverged": res.diverged,
+        "divergence_time_s": res.divergence_time,
+        "position_rms_mm": m["tracking"]["position_rms_m"] * 1e3,
+        "heading_rms_mrad": m["tracking"]["heading_rms_rad"] * 1e3,
+        "peak_tau_Nm": m["torque"]["peak_abs_Nm"],
+    }
+
+
+def features_study(duration: float, delays) -> list[dict]:
+    """E2: tracking and stability with each controller feature on, at several sensor delays."""
+    return _pool_map(_features_case, [(f, d, duration) for d in delays for f in FEATURES])
+
+
+def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal,
+              out: Path) -> tuple[str, dict]:
+    label = f"{name}_{method}_{sensor}"
+    sc = load_scenario(name, [*SENSORS[sensor], f"observer.method=\"{method}\""])
+    if duration is not None:
+        sc = _short(sc, duration)
+    t1 = time.perf_counter()
+    res = run_scenario(sc)
+    anim = method == "dob" and sensor == "realistic" and name == "E2"
+    metrics = write_run(out / label, res, ideal, animation=anim)
+    _say(f"      {label}: {time.perf_counter() - t1:.1f} s{' DIVERGED' if res.diverged else ''}")
+    return label, metrics
 
 
 def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
@@ -114,33 +141,23 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
     _say("[2/5] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
-    runs: dict[str, dict] = {}
+    duration = 3.0 if quick else None
+    jobs = []
     for name in ("E1", "E2"):
         sc0 = load_scenario(name)
-        if quick:
-            sc0 = _short(sc0, 3.0)
-        ideal = simulate_ideal(sc0)
-        for sensor, sets in SENSORS.items():
-            for method in ESTIMATORS:
-                label = f"{name}_{method}_{sensor}"
-                sc = load_scenario(name, [*sets, f"observer.method=\"{method}\""])
-                if quick:
-                    sc = _short(sc, 3.0)
-                t1 = time.perf_counter()
-                res = run_scenario(sc)
-                anim = method == "dob" and sensor == "realistic" and name == "E2"
-                runs[label] = write_run(out / label, res, ideal, animation=anim)
-                _say(f"      {label}: {time.perf_counter() - t1:.1f} s"
-                     f"{' DIVERGED' if res.diverged else ''}")
+        ideal = simulate_ideal(sc0, duration)
+        jobs += [(name, sensor, method, duration, ideal, out)
+                 for sensor in SENSORS for method in ESTIMATORS]
+    runs = dict(_pool_map(_main_run, jobs))
 
     _say("[3/5] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
-    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20)
+    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
     masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
     easy_rows = easy_instability_study(1.5 if quick else 3.0, delays, masses)
     write_atomic(out / "easy_instability.json", to_json(easy_rows))
 
     _say("[4/5] disturbance cancellation and handling-force compensation (E2)")
-    feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8))
+    feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
     write_atomic(out / "controller_features.json", to_json(feat_rows))
 
     _say("[5/5] report.md")
