@@ -80,6 +80,25 @@ def _easy_case(m_d: float, delay: int, method: str, duration: float) -> dict:
     }
 
 
+def _conditions_case(q_hz: float, bandwidth_hz: float, delay: int, method: str,
+                     duration: float) -> dict:
+    sc = load_scenario("E1", [
+        f"sensor.delay_samples={delay}", f"observer.method=\"{method}\"",
+        f"observer.q_omega_n={2 * np.pi * q_hz}", f"controller.bandwidth_hz={bandwidth_hz}"])
+    res = run_scenario(_short(sc, duration))
+    return {"q_hz": q_hz, "bandwidth_hz": bandwidth_hz, "delay_samples": delay,
+            "estimator": method, "diverged": res.diverged,
+            "divergence_time_s": res.divergence_time, "reason": res.divergence_reason}
+
+
+def e1_conditions_study(duration: float, q_hz, bandwidths, delay: int) -> list[dict]:
+    """E1 as in Table III (m_d = 15 kg): does the easy estimate go unstable for another Q
+    bandwidth or controller bandwidth, at a given sensor delay?"""
+    jobs = [(q, b, delay, method, duration) for q in q_hz for b in bandwidths
+            for method in ESTIMATORS]
+    return _pool_map(_conditions_case, jobs)
+
+
 def easy_instability_study(duration: float, delays, masses) -> list[dict]:
     """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass."""
     jobs = [(m_d, d, method, duration) for m_d in masses for d in delays for method in ESTIMATORS]
@@ -154,17 +173,21 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
     masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
     easy_rows = easy_instability_study(1.5 if quick else 3.0, delays, masses)
-    write_atomic(out / "easy_instability.json", to_json(easy_rows))
+    cond_rows = e1_conditions_study(1.5 if quick else 3.0, (5.0, 10.0, 40.0),
+                                    (5.0, 15.0) if quick else (5.0, 15.0, 30.0), 5)
+    write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
+                                                         "filter_and_gains": cond_rows}))
 
     _say("[4/5] disturbance cancellation and handling-force compensation (E2)")
     feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
     write_atomic(out / "controller_features.json", to_json(feat_rows))
 
     _say("[5/5] report.md")
-    summary = {"runs": runs, "easy_instability": easy_rows, "controller_features": feat_rows}
+    summary = {"runs": runs, "easy_instability": easy_rows, "e1_conditions": cond_rows,
+               "controller_features": feat_rows}
     write_atomic(out / "summary.json", to_json(summary))
-    write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, feat_rows,
-                                                    quick))
+    write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
+                                                    feat_rows, quick))
     _say(f"done in {time.perf_counter() - t0:.0f} s: {out / 'report.md'}")
     return out / "report.md"
 
@@ -173,8 +196,8 @@ def _loop(one_dof: dict, case: str, loop: str) -> dict:
     return one_dof["cases"][case]["continuous"]["loops"][loop]
 
 
-def report_markdown(one_dof: dict, runs: dict, easy_rows: list, feat_rows: list,
-                    quick: bool) -> str:
+def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
+                    feat_rows: list, quick: bool) -> str:
     e8, d8 = _loop(one_dof, "fig8_md1", "easy"), _loop(one_dof, "fig8_md1", "dob")
     e7, d7 = _loop(one_dof, "fig7_md15", "easy"), _loop(one_dof, "fig7_md15", "dob")
     e1 = runs["E1_dob_realistic"]
@@ -276,6 +299,21 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, feat_rows: list,
                 cells.append(f"diverged at {r['divergence_time_s']:.2f} s" if r["diverged"]
                              else "stable")
             lines.append(f"| {m_d:g} | {m_d / 1.12:.2f} | {delay} | {cells[1]} | {cells[0]} |")
+    lines += [
+        "",
+        "E1 as in Table III (m_d = 15 kg), sensor delay "
+        f"{cond_rows[0]['delay_samples'] if cond_rows else '-'} samples, other Q and "
+        "controller bandwidths:",
+        "",
+        "| Q natural frequency [Hz] | controller bandwidth [Hz] | easy | DOB |",
+        "|---|---|---|---|",
+    ]
+    ckey = {(r["q_hz"], r["bandwidth_hz"], r["estimator"]): r for r in cond_rows}
+    for q in sorted({r["q_hz"] for r in cond_rows}):
+        for b in sorted({r["bandwidth_hz"] for r in cond_rows}):
+            cells = [f"diverged at {ckey[(q, b, m)]['divergence_time_s']:.2f} s"
+                     if ckey[(q, b, m)]["diverged"] else "stable" for m in ESTIMATORS]
+            lines.append(f"| {q:g} | {b:g} | {cells[1]} | {cells[0]} |")
     lines += [
         "",
         "## Disturbance cancellation and handling-force compensation (E2)",
