@@ -45,23 +45,31 @@ from odv.identification.scara_kinematics import JOINT_LIMITS, point_speeds, scar
 Array = NDArray[np.float64]
 
 
+PAYLOAD_GUESSES = ("static", "none", "given")
+
+
 @dataclass(frozen=True)
 class IdentificationRunParams:
     """Settings of the simulated identification run (SI units).
 
     ``n_periods``: periods of the excitation to run (None: the stored design's 5, 20 s);
-    ``settle_s``: rest at q0 logged after the excitation; ``bandwidth_hz``, ``zeta``: the
-    joint tracking loop's natural frequency and damping (eq. T1); ``payload_mass``,
-    ``payload_p_EP_E``, ``payload_izz``: the tracking model's guess of the object (default: no
-    payload); ``speed_limit`` (m/s) for every point of the object; ``weight_half_width``: the
-    object's envelope includes a square of this half-width (m) around its true centre of mass
-    (the weight), besides the rod's box :data:`OBJECT_ENVELOPE_E`.
+    ``hold_s``: rest at q0 before the excitation (zero torque; the sensor is read, not
+    logged); ``settle_s``: rest at q0 logged after it; ``bandwidth_hz``, ``zeta``: the
+    joint tracking loop's natural frequency and damping (eq. T1); ``payload``: the tracking
+    model's guess of the object: ``"static"`` (default: mass and horizontal COM from the
+    sensor's mean reading during the hold, eq. T2, inertia of a point mass), ``"none"`` or
+    ``"given"`` (``payload_mass``, ``payload_p_EP_E``, ``payload_izz``); ``speed_limit``
+    (m/s) for every point of the object; ``weight_half_width``: the object's envelope
+    includes a square of this half-width (m) around its true centre of mass (the weight),
+    besides the rod's box :data:`OBJECT_ENVELOPE_E`.
     """
 
     n_periods: int | None = None
+    hold_s: float = 0.2
     settle_s: float = 0.2
-    bandwidth_hz: float = 30.0
+    bandwidth_hz: float = 10.0
     zeta: float = 1.0
+    payload: str = "static"
     payload_mass: float = 0.0
     payload_p_EP_E: tuple[float, float] = (0.0, 0.0)
     payload_izz: float = 0.0
@@ -72,6 +80,8 @@ class IdentificationRunParams:
         if self.n_periods is not None:
             object.__setattr__(self, "n_periods", v.integer("n_periods", self.n_periods, 1))
         v.nonnegative("settle_s", self.settle_s, "s")
+        v.nonnegative("hold_s", self.hold_s, "s")
+        v.one_of("payload", self.payload, PAYLOAD_GUESSES)
         v.positive("bandwidth_hz", self.bandwidth_hz, "Hz")
         v.positive("zeta", self.zeta)
         v.nonnegative("payload_mass", self.payload_mass, "kg")
@@ -92,14 +102,18 @@ class JointTracker:
     feedback rejects.
     """
 
-    def __init__(self, params: IdentificationRunParams, dt: float) -> None:
+    def __init__(self, params: IdentificationRunParams, dt: float,
+                 payload: tuple[float, tuple[float, float], float] | None = None) -> None:
         from odv.control.scara import ScaraModel, ScaraParams
 
         self.params = params
         self.dt = v.positive("dt", dt, "s")
-        self.model = ScaraModel(ScaraParams(payload_mass=params.payload_mass,
-                                            payload_p_EP_E=params.payload_p_EP_E,
-                                            payload_izz=params.payload_izz))
+        if payload is None:
+            payload = (params.payload_mass, params.payload_p_EP_E, params.payload_izz) \
+                if params.payload == "given" else (0.0, (0.0, 0.0), 0.0)
+        self.payload = payload
+        self.model = ScaraModel(ScaraParams(payload_mass=payload[0], payload_p_EP_E=payload[1],
+                                            payload_izz=payload[2]))
         wn = 2.0 * math.pi * params.bandwidth_hz
         self._kp = wn * wn
         self._kd = 2.0 * params.zeta * wn
@@ -148,6 +162,7 @@ class ExcitationLog:
     q_ref: Array
     sensor_delay_steps: int
     warnings: dict[str, int] = field(default_factory=dict)
+    payload_guess: tuple = (0.0, (0.0, 0.0), 0.0)
 
 
 def true_object(plant) -> InertialParameters:  # noqa: ANN001 (ScaraPlant; MuJoCo-typed)
@@ -192,7 +207,20 @@ def run_excitation(
     sensor = ForceTorqueSensor(scenario.sensor, dt)
     encoders = Encoders(scenario.encoders, dt)
     encoders.reset(rp.q0)
-    tracker = JointTracker(params, dt)
+    # hold at rest (zero torque is an equilibrium: gravity is along the joint axes) and read
+    # the sensor; its mean gives the static payload guess (eq. T2)
+    plant.set_torque(np.zeros(3))
+    F_rest = np.zeros(6)
+    n_hold = int(round(params.hold_s / dt))
+    for _ in range(n_hold):
+        plant.step(rp.substeps)
+        F_rest += sensor.step(plant.sensor_wrench_E())
+        encoders.step(plant.q)
+    payload = None
+    if params.payload == "static":
+        payload = static_payload_guess(F_rest / n_hold) if n_hold else (0.0, (0.0, 0.0), 0.0)
+    tracker = JointTracker(params, dt, payload)
+    t0 = plant.time
     n = int(round((traj.duration + params.settle_s) / dt))
     log = ExcitationLog(
         t=np.zeros(n), F_m_E_meas=np.zeros((n, 6)), q_meas=np.zeros((n, 3)),
@@ -205,7 +233,7 @@ def run_excitation(
     for k in range(n):
         plant.set_torque(tau)
         plant.step(rp.substeps)
-        t = plant.time
+        t = plant.time - t0
         F_true = plant.sensor_wrench_E()
         F_meas = sensor.step(F_true)
         q_m, qd_m = encoders.step(plant.q)
@@ -228,7 +256,21 @@ def run_excitation(
         if progress is not None and (k + 1) % every == 0:
             progress((k + 1) / n)
     log.warnings = plant.warnings()
+    log.payload_guess = tracker.payload
     return log, traj, plant
+
+
+def static_payload_guess(F_m_E_rest: Array, g: float = 9.81) -> tuple[float, tuple[float, float],
+                                                                       float]:
+    """Mass and horizontal COM from the sensor at rest, eq. T2 (from R1-R2 with a = w = 0,
+    g_E = (0, 0, -g)): f_z = m g, n_x = m g c_y, n_y = -m g c_x; the bias is ignored (it
+    is what the identification estimates), so this is only a guess for the tracking model.
+    Returns (mass, (c_x, c_y), I_zz about the COM = 0)."""
+    fz, nx, ny = float(F_m_E_rest[2]), float(F_m_E_rest[3]), float(F_m_E_rest[4])
+    if fz <= 0.0:
+        return (0.0, (0.0, 0.0), 0.0)
+    m = fz / g
+    return (m, (-ny / fz, nx / fz), 0.0)
 
 
 @dataclass(frozen=True)
@@ -366,7 +408,10 @@ def identify_in_simulation(
         identifiable_names=ident.identifiable_names,
         sigma_F_hat=tuple(float(x) for x in ident.sigma_F_hat),
         limits=limits_of(log, truth, params, plant.tau_limit),
-        tracking={"max_abs_joint_error_rad": np.abs(err_q).max(axis=0).tolist(),
+        tracking={"payload_guess": {"mass_kg": float(log.payload_guess[0]),
+                                    "p_EP_E_m": [float(x) for x in log.payload_guess[1]],
+                                    "izz_kgm2": float(log.payload_guess[2])},
+                  "max_abs_joint_error_rad": np.abs(err_q).max(axis=0).tolist(),
                   "rms_joint_error_rad": np.sqrt(np.mean(err_q**2, axis=0)).tolist()},
         errors=identification_errors(ident.parameters, truth),
         estimate={**_object_summary(ident.parameters, R),
