@@ -14,6 +14,8 @@ Limits: the compliance centre stays where :meth:`reset` puts it (as in ``Control
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -154,6 +156,22 @@ def pack_state(ref: ControlCycle, S: np.ndarray | None = None) -> np.ndarray:
     S[K.ST_SAT_COUNT] = c.saturation_count
     S[K.ST_NONFINITE_COUNT] = c.nonfinite_count
     return S
+
+
+_REF_CACHE: dict[bytes, ControlCycle] = {}
+
+
+def _reference_cycle(*args) -> ControlCycle:
+    """The reference cycle for these parameters, built once per process (its constructors
+    discretise 19 filters with python-control: ~0.1-0.4 s). FastControlCycle only reads it in
+    reset() (it is reset there, never stepped), so instances may share it."""
+    key = pickle.dumps(args)
+    ref = _REF_CACHE.get(key)
+    if ref is None:
+        if len(_REF_CACHE) > 64:
+            _REF_CACHE.clear()
+        ref = _REF_CACHE[key] = ControlCycle(*args)
+    return ref
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -303,7 +321,8 @@ class FastControlCycle:
         geometry: ObjectGeometry | None = None,
         planar_mask: bool = True,
     ) -> None:
-        self._ref = ref = ControlCycle(virtual, observer, controller, dt, geometry, planar_mask)
+        self._ref = ref = _reference_cycle(virtual, observer, controller, dt, geometry,
+                                           planar_mask)
         self.dt = ref.dt
         self.geometry = ref.geometry
         self.virtual_params = ref.virtual_params

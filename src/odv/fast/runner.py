@@ -26,6 +26,7 @@ import ctypes
 import glob
 import math
 import os
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -47,6 +48,8 @@ REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error
            "MuJoCo warning")
 
 _MJ: tuple | None = None
+#: wall-clock split of the last run_scenario_fast call: set-up and compiled loop (s)
+LAST_TIMING: dict[str, float] = {}
 
 
 def mujoco_functions() -> tuple:
@@ -374,6 +377,7 @@ def run_scenario_fast(
     """As :func:`odv.experiments.runner.run_scenario`, in one compiled loop (module doc)."""
     from odv.sim.plant import ScaraPlant
 
+    t_start = time.perf_counter()
     rp = scenario.run
     dt = rp.control_dt
     plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
@@ -455,6 +459,7 @@ def run_scenario_fast(
     P, S = cycle._P, cycle._S
     chunk = max(1, n // 100) if progress is not None else n
     k, code = 0, 0
+    t_loop = time.perf_counter()
     while k < n and code == 0:
         k_end = min(n, k + chunk)
         k, code = run_loop(step1, step2, fwdskip, objvel, m._address, d._address, d.qpos,
@@ -464,6 +469,7 @@ def run_scenario_fast(
         log.n = k
         if progress is not None and code == 0 and k % chunk == 0:
             progress(k / n)
+    LAST_TIMING.update(setup_s=t_loop - t_start, loop_s=time.perf_counter() - t_loop)
     plant._F_a_O[:] = OPS[OS_F : OS_F + 6]
     if code:
         result.diverged = True
