@@ -7,6 +7,7 @@ differentiation; :mod:`.excitation` gives a safe, informative SCARA trajectory; 
 converts to the observer's parameters (:mod:`.parameters`) and writes them as TOML.
 """
 
+from odv.identification.excitation import excitation_report, excitation_trajectory
 from odv.identification.least_squares import (
     PLANAR_IDENTIFIABLE,
     SENSOR_SIGMA_DEFAULT,
@@ -37,6 +38,8 @@ from odv.identification.signals import (
 )
 
 __all__ = [
+    "excitation_report",
+    "excitation_trajectory",
     "BIAS_NAMES",
     "PARAMETER_NAMES",
     "PLANAR_IDENTIFIABLE",

@@ -212,7 +212,9 @@ def identify(
     dof = max(6 * N - r, 1) / (6 * N)
     sigma_hat = np.sqrt(np.mean(resid**2, axis=0) / (samples.noise_gain * dof))
     if params.estimate_noise:
-        sigma_w = np.maximum(sigma_hat, 1e-6 * sigma)
+        # floor at a tenth of the a-priori noise: an axis whose residual is ~0 (a noise-free
+        # log) must not take all the weight
+        sigma_w = np.maximum(sigma_hat, 0.1 * sigma)
         theta, cov, null, scale, r, cond, S, resid = _solve(A, y, sigma_w, params)
     # identifiable: unit vector orthogonal to the null space (scaled coordinates)
     ident = np.linalg.norm(null, axis=1) < params.identifiable_tol
