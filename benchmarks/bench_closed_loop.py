@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 
 def _best(fn, repeat: int = 3) -> float:
@@ -84,6 +85,8 @@ def main() -> dict:
         "real_time_factor_reference": rp.duration / t_ref,
         "speedup_vs_reference": t_ref / t_fast,
         "fast_diverged": res.diverged, "reference_diverged": ref.diverged,
+        "paired_ratios_total_vs_nstep": [f / c for f, c in zip(tf, tc, strict=True)],
+        "median_paired_ratio_total_vs_nstep": float(np.median(np.array(tf) / np.array(tc))),
         "target_ratio": 1.5,
     }
     print("| run (E2, 10 s simulated) | time [s] | x bare mj_step(nstep) | real-time factor |")
@@ -97,6 +100,8 @@ def main() -> dict:
             ("run_scenario (reference)", t_ref)]
     for name, t in rows:
         print(f"| {name} | {t:.3f} | {t / t_bare_c:.2f} | {rp.duration / t:.0f} |")
+    print(f"median of 5 interleaved pairs (fast total / bare nstep): "
+          f"{out['median_paired_ratio_total_vs_nstep']:.2f}")
     print(f"fast loop alone: {out['ratio_loop_vs_bare_nstep']:.2f} x bare; target 1.5 x: "
           f"{'met' if out['ratio_total_vs_bare_nstep'] <= 1.5 else 'NOT met'} (total), "
           f"speed-up vs reference {out['speedup_vs_reference']:.0f}x")
