@@ -1,6 +1,7 @@
 """One control cycle from Python, as a robot driver calls it every 2 ms (see README)."""
 
 import numpy as np
+
 from odv.control import ControllerParams
 from odv.cycle import ControlCycle
 from odv.estimation import ObserverParams
