@@ -2,7 +2,8 @@
 
 ``python -m odv.safety.campaign --out docs/`` runs every fault of :data:`CAMPAIGN` on the base
 scenario (E2's disc turned by +-0.3 rad, 3 s), compares each run with the fault-free run and
-writes ``reliability_table.md`` (the table of docs/reliability.md) into ``--out``.
+replaces the table between the campaign markers of ``--out``/reliability.md (or writes
+``reliability_table.md`` when there is no such page).
 """
 
 from __future__ import annotations
@@ -215,7 +216,14 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = run_campaign(args.duration)
     text = markdown_table(rows)
-    write_atomic(Path(args.out) / "reliability_table.md", text)
+    doc = Path(args.out) / "reliability.md"
+    begin, end = "<!-- campaign table -->\n", "<!-- /campaign table -->"
+    if doc.exists() and begin in doc.read_text():
+        old = doc.read_text()
+        head, rest = old.split(begin, 1)
+        write_atomic(doc, head + begin + text + end + rest.split(end, 1)[1])
+    else:
+        write_atomic(Path(args.out) / "reliability_table.md", text)
     sys.stdout.write(text)
     return 0
 
