@@ -15,6 +15,9 @@ one call per step.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import lru_cache
+from math import factorial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,8 +36,9 @@ def _ct():  # python-control imports matplotlib: keep it out of ``import odv.est
 
     return control
 
-#: Discretisation methods accepted by :func:`discretise` (python-control names).
-DISCRETISATIONS = ("foh", "tustin", "zoh")
+#: Discretisation methods accepted by :func:`discretise`: python-control's sample_system names,
+#: and "fit" (:func:`fit_pair`, a constrained minimax fit of the frequency response).
+DISCRETISATIONS = ("foh", "tustin", "zoh", "fit")
 
 
 def q_filter(omega_n: float, zeta: float) -> ct.TransferFunction:
@@ -56,6 +60,8 @@ def discretise(G: ct.TransferFunction, dt: float, method: str = "foh") -> tuple[
     if method not in DISCRETISATIONS:
         raise ParameterError("discretisation", f"must be one of {', '.join(DISCRETISATIONS)}",
                              method)
+    if method == "fit":
+        return _discretise_fit(G, dt)
     Gd = _ct().sample_system(G, dt, method=method)
     num = np.atleast_1d(np.asarray(Gd.num[0][0], dtype=float))
     den = np.atleast_1d(np.asarray(Gd.den[0][0], dtype=float))
@@ -67,6 +73,147 @@ def discretise(G: ct.TransferFunction, dt: float, method: str = "foh") -> tuple[
     out_n, out_d = np.zeros(3), np.zeros(3)
     out_n[: num.size], out_d[: den.size] = num, den
     return out_n, out_d
+
+
+def _discretise_fit(G: ct.TransferFunction, dt: float) -> tuple[Array, Array]:
+    """G = k Q(s) or k s Q(s) with Q of eq. (18): the matching member of :func:`fit_pair`."""
+    num = np.trim_zeros(np.atleast_1d(np.asarray(G.num[0][0], dtype=float)), "f")
+    den = np.atleast_1d(np.asarray(G.den[0][0], dtype=float))
+    if den.size != 3 or den[0] == 0.0 or num.size > 2 or (num.size == 2 and num[1] != 0.0):
+        raise ValueError("method 'fit' handles k wn^2/(s^2 + 2 zeta wn s + wn^2) and "
+                         "k wn^2 s/(...) only")
+    den = den / den[0]
+    if den[2] <= 0.0 or den[1] <= 0.0:
+        raise ValueError("method 'fit' needs a stable second-order denominator")
+    omega_n = float(np.sqrt(den[2]))
+    zeta = float(den[1] / (2.0 * omega_n))
+    fit = fit_pair(omega_n, zeta, float(dt))
+    if num.size == 1:  # k wn^2 / D(s) = k Q(s)
+        return fit.num_q * (num[0] / den[2]), fit.den.copy()
+    return fit.num_sq * (num[0] / den[2]), fit.den.copy()  # k wn^2 s / D(s) = k s Q(s)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """A jointly fitted discrete pair (Q_d, sQ_d) sharing ``den`` (see :func:`fit_pair`).
+
+    num_q, num_sq, den: coefficients in powers of z^-1 (den[0] == 1). omega_n_d, zeta_d: the
+    continuous natural frequency and damping whose exactly mapped poles z = exp(p dt) are the
+    roots of ``den``. worst_dB_q, worst_deg_q, worst_dB_sq, worst_deg_sq: the largest errors of
+    G_d(e^{j w dt}) / G(j w) on the fitted band (0, f_max].
+    """
+
+    num_q: Array
+    num_sq: Array
+    den: Array
+    omega_n_d: float
+    zeta_d: float
+    worst_dB_q: float
+    worst_deg_q: float
+    worst_dB_sq: float
+    worst_deg_sq: float
+
+
+# Low-frequency terms held exactly by "fit" (orders of s in the Taylor series about s = 0):
+# Q: 1 and s (unit DC gain and Q's low-frequency lag 2 zeta/wn, i.e. exact on ramps);
+# sQ: 1, s, s^2 (zero at DC, unit slope, and the s^2 term equal to Q's s term, so that
+# sQ_d - s Q_d = O(s^3): a velocity quadratic in time cancels exactly in the observer).
+_FIT_ORDERS_Q = 2
+_FIT_ORDERS_SQ = 3
+
+
+def _q_series(omega_n: float, zeta: float, n: int) -> Array:
+    """Taylor coefficients of Q(s) about s = 0: Q = sum c_k s^k (eq. 18)."""
+    d = (1.0, 2.0 * zeta / omega_n, 1.0 / omega_n**2)
+    c = np.zeros(n)
+    for k in range(n):
+        acc = 1.0 if k == 0 else 0.0
+        for j in range(max(0, k - 2), k):
+            acc -= d[k - j] * c[j]
+        c[k] = acc
+    return c
+
+
+def _numerators(den: Array, omega_n: float, zeta: float, dt: float, f: Array
+                ) -> tuple[Array, Array, Array, Array]:
+    """Constrained least squares (KKT) numerators of Q_d and sQ_d for the poles ``den``.
+
+    Minimises sum |N(z)/(G(jw) A(z)) - 1|^2 over ``f`` (the relative error, linear in N)
+    subject to the Taylor terms of N(e^{s dt}) = G(s) A(e^{s dt}) listed above.
+    Returns num_q, num_sq and the complex ratios G_d/G on ``f`` for both.
+    """
+    s = 2j * np.pi * f
+    zi = np.exp(-s * dt)
+    powers = np.stack([np.ones_like(zi), zi, zi * zi], axis=1)
+    A = powers @ den
+    Q = omega_n**2 / (s * s + 2.0 * zeta * omega_n * s + omega_n**2)
+    n_terms = max(_FIT_ORDERS_Q, _FIT_ORDERS_SQ)
+    # Taylor rows: coefficient of s^k in sum_i b_i e^{-i s dt} is sum_i b_i (-i dt)^k / k!
+    M = np.array([[(-i * dt) ** k / factorial(k) for i in range(3)] for k in range(n_terms)])
+    a_ser = M @ den
+    q_ser = _q_series(omega_n, zeta, n_terms)
+    sq_ser = np.concatenate([[0.0], q_ser[:-1]])
+    out = []
+    for G, ser, k in ((Q, q_ser, _FIT_ORDERS_Q), (s * Q, sq_ser, _FIT_ORDERS_SQ)):
+        rhs = np.convolve(ser, a_ser)[:k]  # Taylor terms of G(s) A(e^{s dt})
+        X = powers / (G * A)[:, None]
+        Xr = np.vstack([X.real, X.imag])
+        yr = np.concatenate([np.ones(f.size), np.zeros(f.size)])
+        kkt = np.block([[2.0 * Xr.T @ Xr, M[:k].T], [M[:k], np.zeros((k, k))]])
+        b = np.linalg.solve(kkt, np.concatenate([2.0 * Xr.T @ yr, rhs]))[:3]
+        out += [b, X @ b]
+    return out[0], out[2], out[1], out[3]
+
+
+def _mapped_den(omega_n: float, zeta: float, dt: float) -> Array:
+    """Denominator with the exactly mapped poles z = exp(p dt) of s^2 + 2 zeta wn s + wn^2."""
+    p = np.roots([1.0, 2.0 * zeta * omega_n, omega_n**2])
+    return np.real(np.poly(np.exp(p * dt)))
+
+
+@lru_cache(maxsize=256)
+def fit_pair(omega_n: float, zeta: float, dt: float, f_max: float | None = None,
+             n: int = 400) -> FitResult:
+    """Q_d and sQ_d fitted jointly to Q(j w), j w Q(j w) on (0, f_max] (default f_s/4).
+
+    Structure: one shared second-order denominator with poles exp(p_d dt), p_d the poles of
+    s^2 + 2 zeta_d omega_n_d s + omega_n_d^2, and a 3-tap numerator each. For given poles
+    the numerators are the constrained least-squares fit of the relative error (exact DC
+    gain and ramp lag for Q; exact zero at DC, unit slope and O(s^3) consistency with Q for
+    sQ, see ``_FIT_ORDERS_*``); (omega_n_d, zeta_d) then minimise (Nelder-Mead, started from
+    the best of a grid around the exact mapping) the worst of |dB error| / 1 dB and
+    |phase error| / 5 deg over both filters. See docs/observer.md for what this trades.
+    """
+    from scipy.optimize import minimize
+
+    f_max = 0.25 / dt if f_max is None else f_max
+    f = np.linspace(f_max / n, f_max, n)
+
+    def unpack(x):
+        return omega_n * np.exp(x[0]), zeta * np.exp(x[1])
+
+    def score(x):
+        den = _mapped_den(*unpack(x), dt)
+        _, _, rq, rs = _numerators(den, omega_n, zeta, dt, f)
+        r = np.concatenate([rq, rs])
+        return max(np.abs(20.0 * np.log10(np.abs(r))).max(),
+                   np.abs(np.degrees(np.angle(r))).max() / 5.0)
+
+    grid = [(score((a, b)), a, b) for a in np.linspace(-0.3, 0.3, 13)
+            for b in np.linspace(-0.5, 0.5, 21)]
+    x0 = min(grid)[1:]
+    res = minimize(score, x0, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-8})
+    wn_d, zeta_d = unpack(res.x)
+    den = _mapped_den(wn_d, zeta_d, dt)
+    num_q, num_sq, rq, rs = _numerators(den, omega_n, zeta, dt, f)
+    for a in (num_q, num_sq, den):
+        a.setflags(write=False)
+    return FitResult(
+        num_q, num_sq, den, float(wn_d), float(zeta_d),
+        float(np.abs(20.0 * np.log10(np.abs(rq))).max()),
+        float(np.abs(np.degrees(np.angle(rq))).max()),
+        float(np.abs(20.0 * np.log10(np.abs(rs))).max()),
+        float(np.abs(np.degrees(np.angle(rs))).max()))
 
 
 def frequency_response_error(
