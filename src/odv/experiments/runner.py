@@ -24,6 +24,14 @@ from odv.cycle import ControlCycle, heading, unwrap
 from odv.experiments import layout as L
 from odv.experiments.log import INDEX, RunLog
 from odv.experiments.scenario import Scenario
+from odv.safety.faults import (
+    Fault,
+    ParameterFaults,
+    PlantFaults,
+    StampedSensor,
+    apply_to_scenario,
+)
+from odv.safety.supervised import SupervisedControlCycle
 from odv.sim.operator import Operator
 from odv.sim.sensors import Encoders, ForceTorqueSensor
 from odv.spatial import shift_wrench
@@ -35,7 +43,12 @@ p_BH_B = L.p_GH_G - L.p_GB_G
 
 @dataclass
 class RunResult:
-    """What one closed-loop run produced."""
+    """What one closed-loop run produced.
+
+    With ``[supervisor] enabled = true``: ``modes`` (the supervisor's mode each period),
+    ``supervisor_events`` (FaultEvent: time, kind, cause, value, mode), ``supervisor_counts``
+    (periods with each fault), ``final_mode``. ``contacts``: MuJoCo contacts summed over periods.
+    """
 
     scenario: Scenario
     log: RunLog
@@ -45,6 +58,11 @@ class RunResult:
     warnings: dict[str, int] = field(default_factory=dict)
     controller_counters: dict[str, int] = field(default_factory=dict)
     vim_singular_steps: int = 0
+    modes: list[str] = field(default_factory=list)
+    supervisor_events: list = field(default_factory=list)
+    supervisor_counts: dict[str, int] = field(default_factory=dict)
+    final_mode: str = "unsupervised"
+    contacts: int = 0
 
 
 @dataclass
@@ -75,23 +93,37 @@ def make_plant(scenario: Scenario):
 
 
 def run_scenario(
-    scenario: Scenario, progress: Callable[[float], None] | None = None
+    scenario: Scenario,
+    progress: Callable[[float], None] | None = None,
+    faults: tuple[Fault, ...] = (),
 ) -> RunResult:
     """Run the closed loop for ``scenario.run.duration``; ``progress(fraction)`` is called
-    about a hundred times."""
+    about a hundred times. ``faults`` (:mod:`odv.safety.faults`) are injected into the sensor
+    stream, the plant and the parameters; the supervisor runs when the scenario enables it."""
+    scenario = apply_to_scenario(scenario, faults)
     rp = scenario.run
     dt = rp.control_dt
     plant = make_plant(scenario)
     operator = Operator(scenario.operator, rp.physics_dt)
     plant.set_operator(operator)
 
-    sensor = ForceTorqueSensor(scenario.sensor, dt)
+    base_sensor = ForceTorqueSensor(scenario.sensor, dt)
+    stamped = StampedSensor(base_sensor, faults) if faults or scenario.supervisor.enabled \
+        else None
+    plant_faults = PlantFaults(plant, faults) if faults else None
+    param_faults = ParameterFaults(scenario, faults) if faults else None
     encoders = Encoders(scenario.encoders, dt)
     encoders.reset(rp.q0)
     cycle = ControlCycle(scenario.virtual_object, scenario.observer, scenario.controller, dt,
                          planar_mask=rp.planar_mask == "paper")
-    cycle.reset(rp.q0, sensor.step(plant.sensor_wrench_E()))
-    sensor.reset()
+    supervised = SupervisedControlCycle(cycle, scenario.supervisor) \
+        if scenario.supervisor.enabled else None
+    F0 = base_sensor.step(plant.sensor_wrench_E())
+    if supervised is not None:
+        supervised.reset(rp.q0, F0)
+    else:
+        cycle.reset(rp.q0, F0)
+    base_sensor.reset()
     observer, vim, controller = cycle.observer, cycle.vim, cycle.controller
     assert vim is not None
 
@@ -105,14 +137,27 @@ def run_scenario(
     I = INDEX
     for k in range(n):
         # --- plant over one control period with the torque of the previous cycle
-        plant.set_torque(tau)
+        t = k * dt
+        plant.set_torque(tau if plant_faults is None else plant_faults.before_step(t, tau))
         plant.step(rp.substeps)
+        result.contacts += int(plant.data.ncon)
         q_true = plant.q
         qd_true = plant.qd
         # --- sensors, then the control cycle (observer -> virtual model -> controller)
-        F_m_meas = sensor.step(plant.sensor_wrench_E())
         q_m, qd_m = encoders.step(q_true)
-        tau = cycle.step(q_m, qd_m, F_m_meas).copy()
+        if stamped is None:
+            F_m_meas = base_sensor.step(plant.sensor_wrench_E())
+            tau = cycle.step(q_m, qd_m, F_m_meas).copy()
+        else:
+            F_m_meas, seq, stamp = stamped.step(plant.sensor_wrench_E(), plant.time)
+            if param_faults is not None:
+                param_faults.apply(plant.time, dt, cycle, supervised)
+            if supervised is not None:
+                tau = supervised.step(q_m, qd_m, F_m_meas, plant.time, seq, stamp).copy()
+                result.modes.append(supervised.mode)
+            else:
+                tau = cycle.step(q_m, qd_m, F_m_meas).copy()
+        vim = cycle.vim  # a parameter change may have replaced it
         F_hat_B = cycle.F_Ba_B_hat
 
         # --- log (ground truth beside every estimate)
@@ -174,6 +219,11 @@ def run_scenario(
         for name in ("nonfinite_count", "saturation_count", "singular_count", "unreachable_count")
     }
     result.vim_singular_steps = int(vim.singular_count)
+    if supervised is not None:
+        sup = supervised.supervisor
+        result.supervisor_events = list(sup.events)
+        result.supervisor_counts = dict(sup.fault_counts)
+        result.final_mode = supervised.mode
     return result
 
 

@@ -19,6 +19,7 @@ from odv.config import apply_overrides, from_mapping, load_toml
 from odv.control.model_following import ControllerParams
 from odv.errors import ParameterError
 from odv.estimation.observer import ObserverParams
+from odv.safety.supervisor import SupervisorParams
 from odv.sim.operator import OperatorParams
 from odv.sim.sensors import EncoderParams, ForceTorqueSensorParams
 from odv.virtual.params import VirtualObjectParams
@@ -119,10 +120,18 @@ class Scenario:
     encoders: EncoderParams = field(default_factory=EncoderParams)
     operator: OperatorParams = field(default_factory=OperatorParams)
     object: ObjectParams = field(default_factory=ObjectParams)
+    #: off unless ``[supervisor] enabled = true``: the paper's runs are unsupervised
+    supervisor: SupervisorParams = field(default_factory=lambda: SupervisorParams(enabled=False))
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ParameterError("name", "must be a non-empty string", self.name)
+        sp = self.supervisor
+        if sp.enabled and tuple(sp.ft_range) != tuple(self.sensor.range):
+            raise ParameterError(
+                "supervisor.ft_range", "must equal sensor.range when the supervisor is enabled "
+                f"(it checks that sensor's saturation; sensor.range = {list(self.sensor.range)})",
+                list(sp.ft_range))
 
     def replace(self, **sections: Any) -> Scenario:
         """A copy with whole sections replaced (``scenario.replace(observer=...)``)."""

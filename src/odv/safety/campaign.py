@@ -16,10 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from odv.cycle import ControlCycle
 from odv.experiments.scenario import Scenario, load_scenario
-from odv.safety.faults import Fault, PlantFaults, StampedSensor
-from odv.safety.supervised import SupervisedControlCycle
+from odv.safety.faults import Fault
 from odv.safety.supervisor import FAULTS, NORMAL, SupervisorParams, object_points_E
 
 #: (name, fault, expected detections: any of these codes; () = nothing should be detected)
@@ -68,78 +66,36 @@ class RunRecord:
     final_mode: str = NORMAL
 
 
+def point_speeds(log, points_E) -> np.ndarray:
+    """Largest true speed (m/s) of the object's points (offsets (x, y) from E in E) each period,
+    from the logged pose of E by central differences."""
+    t, x, y, phi = log["t"], log["x_E"], log["y_E"], log["phi_E"]
+    if t.size < 3:
+        return np.zeros(t.size)
+    c, s = np.cos(phi), np.sin(phi)
+    best = np.zeros(t.size)
+    for px, py in points_E:
+        X = x + c * px - s * py
+        Y = y + s * px + c * py
+        best = np.maximum(best, np.hypot(np.gradient(X, t), np.gradient(Y, t)))
+    return best
+
+
 def run_supervised(scenario: Scenario, faults: tuple[Fault, ...] = (),
                    params: SupervisorParams | None = None, name: str = "") -> RunRecord:
-    """One supervised closed-loop run with ``faults`` injected."""
-    from odv.sim.operator import Operator
-    from odv.sim.plant import ScaraPlant
-    from odv.sim.sensors import Encoders, ForceTorqueSensor
+    """One supervised closed-loop run (:func:`odv.experiments.runner.run_scenario`) with
+    ``faults`` injected."""
+    from odv.experiments.runner import run_scenario
 
-    for f in faults:
-        if f.kind == "observer_mass":
-            obs = dataclasses.replace(scenario.observer, mass=scenario.observer.mass * f.value)
-            scenario = scenario.replace(observer=obs)
-    rp = scenario.run
-    dt = rp.control_dt
-    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
-    plant.reset(rp.q0)
-    plant.set_operator(Operator(scenario.operator, rp.physics_dt))
-    sensor = StampedSensor(ForceTorqueSensor(scenario.sensor, dt), faults)
-    encoders = Encoders(scenario.encoders, dt)
-    encoders.reset(rp.q0)
-    vparams = scenario.virtual_object
-    late_mass = [f for f in faults if f.kind == "tiny_virtual_mass" and f.t0 > 0.0]
-    for f in faults:
-        if f.kind == "tiny_virtual_mass" and f.t0 <= 0.0:
-            vparams = dataclasses.replace(vparams, mass=f.value)
-    cycle = ControlCycle(vparams, scenario.observer, scenario.controller, dt,
-                         planar_mask=rp.planar_mask == "paper")
     sp = params or SupervisorParams(ft_range=scenario.sensor.range)
-    sup = SupervisedControlCycle(cycle, sp)
-    F0, _, _ = sensor.step(plant.sensor_wrench_E(), 0.0)
-    sup.reset(rp.q0, F0)
-    pf = PlantFaults(plant, faults)
-    pts = np.array(object_points_E())
-    n = rp.n_steps
-    t_log, p_log, s_log = np.zeros(n), np.zeros((n, 2)), np.zeros(n)
-    tau_log = np.zeros((n, 3))
-    modes: list[str] = []
-    tau = np.zeros(3)
-    nonfinite = False
-    q_max = np.zeros(3)
-    contacts = 0
-    for k in range(n):
-        t = k * dt
-        plant.set_torque(pf.before_step(t, tau))
-        plant.step(rp.substeps)
-        contacts += int(plant.data.ncon)
-        t = plant.time
-        F, seq, stamp = sensor.step(plant.sensor_wrench_E(), t)
-        q_m, qd_m = encoders.step(plant.q)
-        for f in late_mass:
-            if abs(t - f.t0) < 0.5 * dt:
-                sup.set_virtual_params(dataclasses.replace(scenario.virtual_object,
-                                                           mass=f.value))
-        tau = sup.step(q_m, qd_m, F, t, seq, stamp).copy()
-        if not (np.isfinite(tau).all() and plant.state_is_finite()):
-            nonfinite = True
-            break
-        R_OE, p_OE = plant.pose_OE()
-        tw = plant.twist_OB_O()
-        v_B, w = tw[:3], tw[3:]
-        _, p_OB = plant.pose_OB()
-        r = (R_OE[:2, :2] @ pts.T).T + p_OE[:2] - p_OB[:2]  # points from B, in O
-        vx = v_B[0] - w[2] * r[:, 1]
-        vy = v_B[1] + w[2] * r[:, 0]
-        t_log[k], p_log[k], s_log[k] = t, p_OE[:2], float(np.sqrt(vx * vx + vy * vy).max())
-        tau_log[k] = tau
-        modes.append(sup.mode)
-        q_max = np.maximum(q_max, np.abs(plant.q))
-    m = len(modes)
-    s = sup.supervisor
-    return RunRecord(name, t_log[:m], p_log[:m], s_log[:m], tau_log[:m], modes, nonfinite,
-                     plant.warnings(), list(s.events), dict(s.fault_counts), q_max, contacts,
-                     sup.mode)
+    res = run_scenario(scenario.replace(supervisor=sp), faults=faults)
+    log = res.log
+    return RunRecord(
+        name, log["t"].copy(), np.stack([log["x_E"], log["y_E"]], axis=1),
+        point_speeds(log, object_points_E()), log.group("tau1", 3).copy(), list(res.modes),
+        res.divergence_reason == "non-finite state", res.warnings, res.supervisor_events,
+        res.supervisor_counts, np.abs(log.group("q1", 3)).max(axis=0) if log.n else np.zeros(3),
+        res.contacts, res.final_mode)
 
 
 @dataclass

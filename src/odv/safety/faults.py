@@ -111,6 +111,47 @@ class PlantFaults:
         return out
 
 
+def apply_to_scenario(scenario, faults: tuple[Fault, ...]):
+    """The scenario with the faults that are wrong parameters from the start applied:
+    ``observer_mass`` (the observer's mass times ``value``) and ``tiny_virtual_mass`` at t0 = 0
+    (the virtual mass set to ``value`` kg)."""
+    import dataclasses
+
+    for f in faults:
+        if f.kind == "observer_mass":
+            obs = dataclasses.replace(scenario.observer, mass=scenario.observer.mass * f.value)
+            scenario = scenario.replace(observer=obs)
+        elif f.kind == "tiny_virtual_mass" and f.t0 <= 0.0:
+            vo = dataclasses.replace(scenario.virtual_object, mass=f.value)
+            scenario = scenario.replace(virtual_object=vo)
+    return scenario
+
+
+class ParameterFaults:
+    """Parameter changes requested while running (``tiny_virtual_mass`` with t0 > 0): at t0
+    the virtual mass is set to ``value`` kg through the supervisor (which may refuse it) or,
+    unsupervised, directly (bumpless swap of the VIM's parameters)."""
+
+    def __init__(self, scenario, faults: tuple[Fault, ...] = ()) -> None:
+        import dataclasses
+
+        self._pending = [
+            (f.t0, dataclasses.replace(scenario.virtual_object, mass=f.value))
+            for f in faults if f.kind == "tiny_virtual_mass" and f.t0 > 0.0
+        ]
+
+    def apply(self, t: float, dt: float, cycle, supervised=None) -> None:
+        from odv.safety.supervised import set_virtual_params
+
+        for item in list(self._pending):
+            if t >= item[0] - 0.5 * dt:
+                self._pending.remove(item)
+                if supervised is not None:
+                    supervised.set_virtual_params(item[1])
+                else:
+                    set_virtual_params(cycle, item[1])
+
+
 def wall_position(plant, gap: float) -> np.ndarray:
     """The wall's centre so that its face (normal Y_O, half thickness 0.01 m) is ``gap`` m
     beyond the object's far end in +Y_O or -Y_O, on the side the far end sits from E."""
