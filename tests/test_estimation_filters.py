@@ -32,8 +32,9 @@ def test_foh_phase_within_5_deg_up_to_quarter_sample_rate(make, wn, zeta, dt):
 @pytest.mark.parametrize("make", [q_filter, sq_filter])
 def test_foh_magnitude_within_1_dB_up_to_0p17_fs_and_2p5_dB_to_fs_over_4(make, wn, zeta, dt):
     # The 1 dB criterion holds to ~0.18 f_s (90 Hz at 2 ms); at f_s/4 the FOH loses 1.7 dB (Q)
-    # and 2.1 dB (sQ)
-    # (docs/observer.md: no second-order method tried meets both 1 dB and 5 deg at f_s/4).
+    # and 2.1 dB (sQ). No method with Q's exactly mapped poles can do better for sQ; "fit"
+    # (moved poles) meets 1 dB / 5 deg at the paper numbers but is not the default
+    # (docs/observer.md; tests/test_estimation_filters_fit.py).
     f, dB, _ = frequency_response_error(make(wn, zeta), dt, "foh", f_max=0.17 / dt)
     assert np.abs(dB).max() < 1.0
     _, dB, _ = frequency_response_error(make(wn, zeta), dt, "foh")

@@ -6,7 +6,9 @@ The default method is the first-order hold ("foh", the
 triangle-hold equivalent): it is exact at DC, its phase error stays below 0.6 deg up to a
 quarter of the sample rate for the paper's numbers (omega_n = 2*pi*10 rad/s, zeta = 1.2,
 dt = 2 ms), and its magnitude error stays below 1 dB up to about 90 Hz (1.7 dB for Q, 2.1 dB
-for s*Q at 125 Hz). ``docs/observer.md`` compares it with Tustin and ZOH.
+for s*Q at 125 Hz). ``"fit"`` (:func:`fit_pair`) meets 1 dB and 5 deg to f_s/4 at the paper's
+numbers by moving the shared poles, at the cost of larger errors below 40 Hz and a looser
+sQ/Q cancellation; ``docs/observer.md`` compares all four and says why FOH stays the default.
 
 A :class:`BiquadBank` runs N independent second-order sections in transposed direct form II,
 vectorised over the channels, with preallocated buffers: the observer's whole filtering is
@@ -56,6 +58,7 @@ def discretise(G: ct.TransferFunction, dt: float, method: str = "foh") -> tuple[
     """(num, den) of G sampled at ``dt`` by ``method``, each of length 3, with den[0] == 1.
 
     ``G`` must be at most second order and proper. The coefficients are in powers of z^-1.
+    ``method="fit"`` accepts only k Q(s) and k s Q(s) (eq. 18), the members of :func:`fit_pair`.
     """
     if method not in DISCRETISATIONS:
         raise ParameterError("discretisation", f"must be one of {', '.join(DISCRETISATIONS)}",
