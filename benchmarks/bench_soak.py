@@ -36,40 +36,53 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--minutes", type=float, default=60.0 if direct else 2.0,
                     help="simulated minutes (60 when run directly, 2 from run_all.py)")
     args = ap.parse_args(argv)
+    from odv.experiments.runner import run_scenario
     from odv.experiments.scenario import load_scenario
-    from odv.safety import campaign as C
 
-    sc = load_scenario("E2")
+    sc = load_scenario("E2", ["supervisor.enabled=true", "run.log_every=50"])
     op = dataclasses.replace(sc.operator, waypoints=random_waypoints(args.minutes))
     sc = sc.replace(operator=op, run=dataclasses.replace(sc.run, duration=args.minutes * 60.0))
     warm = sc.replace(run=dataclasses.replace(sc.run, duration=5.0))
-    C.run_supervised(warm, name="warm-up")
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    run_scenario(warm)
+    page = resource.getpagesize()
+    rss: list[float] = []
+
+    def sample(fraction: float) -> None:  # current RSS (MB), about a hundred times a run
+        with open("/proc/self/statm") as fh:
+            rss.append(int(fh.read().split()[1]) * page / 1e6)
+        if int(100 * fraction) % 10 == 0:
+            print(f"soak: {100 * fraction:.0f}% ({time.perf_counter() - t0:.0f} s)",
+                  file=sys.stderr, flush=True)
+
     t0 = time.perf_counter()
-    rec = C.run_supervised(sc, name="soak")
+    result = run_scenario(sc, progress=sample)
     wall = time.perf_counter() - t0
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    n = len(rec.t)
-    # memory: the log arrays are preallocated (n rows); what grows is the mode list only
+    log = result.log
+    t = log["t"]
+    err = np.hypot(log["x_E_ref"] - log["x_E"], log["y_E_ref"] - log["y_E"])
+    minute = t <= t[0] + 60.0
+    last = t >= t[-1] - 60.0
     res = {
-        "simulated_s": float(rec.t[-1]) if n else 0.0,
+        "simulated_s": float(t[-1]) if log.n else 0.0,
         "wall_s": wall,
-        "realtime_factor": (float(rec.t[-1]) / wall) if n else 0.0,
-        "nonfinite": rec.nonfinite,
-        "mujoco_warnings": int(sum(rec.warnings.values())),
-        "supervisor_events": len(rec.events),
-        "max_point_speed_mm_s": 1e3 * float(rec.speed.max(initial=0.0)),
-        # the run's own log arrays (5 floats + a mode string per cycle) are ~50 B/cycle
-        "maxrss_after_warmup_MB": rss0 / 1e3,
-        "maxrss_growth_MB": (rss1 - rss0) / 1e3,
+        "realtime_factor": (float(t[-1]) / wall) if log.n else 0.0,
+        "diverged": result.diverged,
+        "nonfinite": bool(not np.isfinite(log.data[: log.n]).all()),
+        "mujoco_warnings": int(sum(result.warnings.values())),
+        "supervisor_events": len(result.supervisor_events),
+        "final_mode": result.final_mode,
+        # drift of the virtual model against the real object: E's reference minus E
+        "vim_vs_real_E_rms_first_min_mm": 1e3 * float(np.sqrt(np.mean(err[minute] ** 2))),
+        "vim_vs_real_E_rms_last_min_mm": 1e3 * float(np.sqrt(np.mean(err[last] ** 2))),
+        "vim_vs_real_E_max_mm": 1e3 * float(err.max()),
+        "heading_ref_minus_real_max_mrad": 1e3 * float(np.abs(log["phi_E_ref"]
+                                                              - log["phi_E"]).max()),
+        # memory: every array of the run is allocated before the loop; what the loop adds is
+        # the growth of the resident set between the first tenth of the run and its end
+        "rss_at_10pct_MB": rss[len(rss) // 10] if rss else float("nan"),
+        "rss_at_end_MB": rss[-1] if rss else float("nan"),
+        "rss_growth_after_10pct_MB": (rss[-1] - rss[len(rss) // 10]) if rss else float("nan"),
     }
-    # drift: E's true position over the last minute vs over the first (same intent statistics)
-    if n > 60000:
-        p = rec.p_OE
-        res["E_spread_first_min_mm"] = 1e3 * float(np.ptp(p[:30000], axis=0).max())
-        res["E_spread_last_min_mm"] = 1e3 * float(np.ptp(p[-30000:], axis=0).max())
-        res["E_mean_shift_mm"] = 1e3 * float(np.linalg.norm(p[-30000:].mean(0)
-                                                            - p[:30000].mean(0)))
     print("| quantity | value |\n|---|---|")
     for k, v in res.items():
         print(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |")

@@ -73,7 +73,8 @@ class ObserverParams:
     of eq. (18), one number for all or 12 (order: 3 translational and 3 rotational acceleration
     channels, then the 6 sensor-wrench channels of eq. 23). method: "dob" (eq. 19) or "easy".
     filter_nonlinear_terms: filter m w x v - m g and w x Iw with Q_1..Q_6 (see module doc).
-    discretisation: "foh" (default), "tustin" or "zoh" (python-control's sample_system).
+    discretisation: "foh" (default), "tustin", "zoh" (python-control's sample_system) or "fit"
+    (the constrained fit of odv.estimation.filters.fit_pair, which meets 1 dB / 5 deg to fs/4).
     """
 
     mass: float = _ROD_MASS

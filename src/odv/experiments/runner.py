@@ -45,7 +45,7 @@ p_BH_B = L.p_GH_G - L.p_GB_G
 class RunResult:
     """What one closed-loop run produced.
 
-    With ``[supervisor] enabled = true``: ``modes`` (the supervisor's mode each period),
+    With ``[supervisor] enabled = true``: ``modes`` (the supervisor's mode each logged period),
     ``supervisor_events`` (FaultEvent: time, kind, cause, value, mode), ``supervisor_counts``
     (periods with each fault), ``final_mode``. ``contacts``: MuJoCo contacts summed over periods.
     """
@@ -128,7 +128,8 @@ def run_scenario(
     assert vim is not None
 
     n = rp.n_steps
-    log = RunLog(n)
+    every = rp.log_every
+    log = RunLog((n + every - 1) // every)
     result = RunResult(scenario, log)
     tau = np.zeros(3)
     x_ref = cycle.x_ref
@@ -154,14 +155,22 @@ def run_scenario(
                 param_faults.apply(plant.time, dt, cycle, supervised)
             if supervised is not None:
                 tau = supervised.step(q_m, qd_m, F_m_meas, plant.time, seq, stamp).copy()
-                result.modes.append(supervised.mode)
             else:
                 tau = cycle.step(q_m, qd_m, F_m_meas).copy()
         vim = cycle.vim  # a parameter change may have replaced it
         F_hat_B = cycle.F_Ba_B_hat
 
         # --- log (ground truth beside every estimate)
-        r = row[k]
+        if k % every:
+            if _diverged(plant, tau, qd_true, x_ref, rp, result):
+                break
+            if progress is not None and (k + 1) % report_every == 0:
+                progress((k + 1) / n)
+            continue
+        j = k // every
+        r = row[j]
+        if supervised is not None:
+            result.modes.append(supervised.mode)
         r[I["t"]] = plant.time
         r[I["q1"] : I["q1"] + 3] = q_true
         r[I["qd1"] : I["qd1"] + 3] = qd_true
@@ -170,7 +179,7 @@ def run_scenario(
         R_OE_true, p_OE_true = plant.pose_OE()
         r[I["x_E"]], r[I["y_E"]] = p_OE_true[0], p_OE_true[1]
         phi_E_true = heading(R_OE_true)
-        r[I["phi_E"]] = unwrap(phi_E_true, row[k - 1, I["phi_E"]]) if k else phi_E_true
+        r[I["phi_E"]] = unwrap(phi_E_true, row[j - 1, I["phi_E"]]) if j else phi_E_true
         r[I["x_E_ref"] : I["x_E_ref"] + 3] = x_ref
         r[I["F_m_E_meas_fx"] : I["F_m_E_meas_fx"] + 6] = F_m_meas
         r[I["F_Ba_B_hat_fx"] : I["F_Ba_B_hat_fx"] + 6] = F_hat_B
@@ -193,22 +202,9 @@ def run_scenario(
         r[I["x_H"]], r[I["y_H"]] = p_OH[0], p_OH[1]
         r[I["x_G_vim"]], r[I["y_G_vim"]] = vim.p_OG[0], vim.p_OG[1]
         r[I["vim_energy"]] = vim.energy()
-        log.n = k + 1
+        log.n = j + 1
 
-        # --- divergence: reported as a result, never raised
-        reason = ""
-        if not plant.state_is_finite() or not np.all(np.isfinite(tau)):
-            reason = "non-finite state"
-        elif np.abs(qd_true).max() > rp.max_joint_speed:
-            reason = f"joint speed above {rp.max_joint_speed} rad/s"
-        elif math.hypot(p_OE_true[0] - x_ref[0], p_OE_true[1] - x_ref[1]) > rp.max_tracking_error:
-            reason = f"tracking error above {rp.max_tracking_error} m"
-        elif plant.has_warnings():
-            reason = "MuJoCo warning"
-        if reason:
-            result.diverged = True
-            result.divergence_time = plant.time
-            result.divergence_reason = reason
+        if _diverged(plant, tau, qd_true, x_ref, rp, result):
             break
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / n)
@@ -225,6 +221,25 @@ def run_scenario(
         result.supervisor_counts = dict(sup.fault_counts)
         result.final_mode = supervised.mode
     return result
+
+
+def _diverged(plant, tau, qd_true, x_ref, rp, result: RunResult) -> bool:
+    """Divergence is reported as a result (time and reason), never raised."""
+    reason = ""
+    p_OE = plant.site_position("E")
+    if not plant.state_is_finite() or not np.all(np.isfinite(tau)):
+        reason = "non-finite state"
+    elif np.abs(qd_true).max() > rp.max_joint_speed:
+        reason = f"joint speed above {rp.max_joint_speed} rad/s"
+    elif math.hypot(p_OE[0] - x_ref[0], p_OE[1] - x_ref[1]) > rp.max_tracking_error:
+        reason = f"tracking error above {rp.max_tracking_error} m"
+    elif plant.has_warnings():
+        reason = "MuJoCo warning"
+    if reason:
+        result.diverged = True
+        result.divergence_time = plant.time
+        result.divergence_reason = reason
+    return bool(reason)
 
 
 def simulate_ideal(scenario: Scenario, duration: float | None = None) -> IdealResult:

@@ -36,6 +36,7 @@ class RunParams:
     planar robot can render, ^B f_y, ^B f_z, ^B n_x (eq. 27); ``"none"`` passes all six.
     A run is declared diverged (and stopped, not crashed) when the state is not finite, a
     joint speed exceeds ``max_joint_speed`` or E's tracking error exceeds ``max_tracking_error``.
+    ``log_every``: log one control period in N (1 = every period; long soak runs use more).
     """
 
     duration: float = 10.0
@@ -47,6 +48,7 @@ class RunParams:
     max_joint_speed: float = 20.0  # rad/s
     max_tracking_error: float = 0.15  # m
     ideal_reference: bool = True
+    log_every: int = 1
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -66,6 +68,7 @@ class RunParams:
         s(self, "max_joint_speed", val.positive("max_joint_speed", self.max_joint_speed, "rad/s"))
         s(self, "max_tracking_error",
           val.positive("max_tracking_error", self.max_tracking_error, "m"))
+        s(self, "log_every", val.integer("log_every", self.log_every, 1))
         if not isinstance(self.ideal_reference, bool):
             raise ParameterError("ideal_reference", "must be true or false", self.ideal_reference)
 

@@ -139,6 +139,8 @@ class Operator:
         self.dt = val.positive("dt", dt, "s")
         self._F = np.zeros(6)
         self._wp = params._wp
+        self._wp_t = np.ascontiguousarray(params._wp[:, 0])
+        self._wp_zero = np.zeros(4)
         self._origin = np.zeros(2)
         self._axes = np.eye(2)  # columns: the waypoint frame's axes in O (horizontal)
         self._psi0 = 0.0
@@ -174,11 +176,9 @@ class Operator:
         """Intended (p_i, v_i, a_i) of the grip point in O and (psi_i, r_i, rdot_i) at t."""
         wp = self._wp
         n = wp.shape[0]
-        prev = np.zeros(4)
-        k = 0
-        while k < n and t >= wp[k, 0]:
-            prev = wp[k]
-            k += 1
+        # index of the first waypoint still ahead (bisection: long intents stay O(log n))
+        k = int(np.searchsorted(self._wp_t, t, side="right"))
+        prev = wp[k - 1] if k else self._wp_zero
         if k == n:
             ab, dab, ddab = prev[1:3], np.zeros(2), np.zeros(2)
             psi, r, rd = prev[3], 0.0, 0.0
