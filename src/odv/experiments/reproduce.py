@@ -6,7 +6,8 @@
 3. When does the easy estimate go unstable? E1 conditions over sensor delay and the virtual
    mass (impedance scaled with it, so natural frequencies and damping ratios stay Table III's).
 4. What disturbance cancellation and handling-force compensation do (E2), with delay.
-5. ``report.md``: every figure, and each claim of the paper beside odv's result.
+5. The rod identified in simulation, and E2 run with the identified parameters.
+6. ``report.md``: every figure, and each claim of the paper beside odv's result.
 """
 
 from __future__ import annotations
@@ -149,17 +150,37 @@ def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal
     return label, metrics
 
 
+def identification_case(duration: float | None) -> dict:
+    """Identify the paper's rod in simulation (issue 7) and run E2 with the identified
+    parameters in the observer, beside E2 with the true ones."""
+    from odv.experiments.metrics import compute_metrics
+    from odv.identification.experiment import identify_in_simulation, observer_overrides
+
+    sim = identify_in_simulation(load_scenario("E2"))
+    rows = {}
+    for label, sets in (("true", []), ("identified", observer_overrides(sim.identified))):
+        sc = load_scenario("E2", sets)
+        if duration is not None:
+            sc = _short(sc, duration)
+        m = compute_metrics(run_scenario(sc))
+        rows[label] = {"fz_nrms_raw": m["estimate"]["fz"]["nrms_raw"],
+                       "fy_nrms_raw": m["estimate"]["fy"]["nrms_raw"],
+                       "nx_nrms_raw": m["estimate"]["nx"]["nrms_raw"],
+                       "position_rms_mm": m["tracking"]["position_rms_m"] * 1e3}
+    return {"report": sim.report.to_dict(), "e2_metrics": rows}
+
+
 def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     from odv.analysis import write_one_dof_results
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    _say("[1/5] 1-DOF analysis (Figs. 7, 8, stability map)")
+    _say("[1/6] 1-DOF analysis (Figs. 7, 8, stability map)")
     write_one_dof_results(out / "one_dof")
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
-    _say("[2/5] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
+    _say("[2/6] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
     duration = 3.0 if quick else None
     jobs = []
     for name in ("E1", "E2"):
@@ -169,7 +190,7 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
                  for sensor in SENSORS for method in ESTIMATORS]
     runs = dict(_pool_map(_main_run, jobs))
 
-    _say("[3/5] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
+    _say("[3/6] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
     delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
     masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
     easy_rows = easy_instability_study(1.5 if quick else 3.0, delays, masses)
@@ -178,18 +199,42 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
                                                          "filter_and_gains": cond_rows}))
 
-    _say("[4/5] disturbance cancellation and handling-force compensation (E2)")
+    _say("[4/6] disturbance cancellation and handling-force compensation (E2)")
     feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
     write_atomic(out / "controller_features.json", to_json(feat_rows))
 
-    _say("[5/5] report.md")
+    _say("[5/6] identification of the rod (issue 7), and E2 with the identified parameters")
+    ident = identification_case(3.0 if quick else 6.0)
+    write_atomic(out / "identification.json", to_json(ident))
+
+    _say("[6/6] report.md")
     summary = {"runs": runs, "easy_instability": easy_rows, "e1_conditions": cond_rows,
-               "controller_features": feat_rows}
+               "controller_features": feat_rows, "identification": ident}
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
-                                                    feat_rows, quick))
+                                                    feat_rows, quick) + ident_markdown(ident))
     _say(f"done in {time.perf_counter() - t0:.0f} s: {out / 'report.md'}")
     return out / "report.md"
+
+
+def ident_markdown(ident: dict) -> str:
+    r = ident["report"]
+    e, m = r["errors"], ident["e2_metrics"]
+    lines = [
+        "## Identifying the object (beyond the paper)",
+        "",
+        f"The rod identified from a {r['duration_s']:g} s excitation in simulation (default "
+        f"sensor noise; condition number {r['condition_number']:.0f}, within limits: "
+        f"{r['within_limits']}): mass error {100 * e['mass_rel']:+.2f} %, centre of mass "
+        f"{1e3 * e['com_m']:.2f} mm, vertical inertia {100 * e['I_zz_rel']:+.2f} %.",
+        "",
+        "| observer parameters | f_z nRMS | f_y nRMS | n_x nRMS | E RMS [mm] |",
+        "|---|---|---|---|---|",
+    ]
+    for label, row in m.items():
+        lines.append(f"| {label} | {row['fz_nrms_raw']:.4f} | {row['fy_nrms_raw']:.4f} | "
+                     f"{row['nx_nrms_raw']:.4f} | {row['position_rms_mm']:.3f} |")
+    return "\n".join(lines) + "\n"
 
 
 def _loop(one_dof: dict, case: str, loop: str) -> dict:
