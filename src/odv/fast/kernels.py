@@ -147,6 +147,11 @@ ST_SING_COUNT = _s.add(1)
 ST_UNREACH_COUNT = _s.add(1)
 ST_SAT_COUNT = _s.add(1)
 ST_NONFINITE_COUNT = _s.add(1)
+# --- scratch of cycle_step (preallocated here, so that a cycle allocates nothing)
+SC_SCRATCH = _s.add(64)
+# --- Euler-ZYZ errors (dphi, dtheta - pi/2, dpsi) of the last vim_deriv call (eq. 3), which
+#     vim_step leaves at the new state: vim_energy_after_step reuses them
+SV_EANG = _s.add(3)
 S_SIZE = _s.size
 
 HALF_PI = 0.5 * math.pi
@@ -297,8 +302,14 @@ def observer_step(P, S, F_m_E, R_OE, v_OE_O, w_OE_O):
 
 # ---------------------------------------------------------------- virtual model (eqs. 2-10)
 @njit(cache=True)
-def _euler_torque(RCG, w0, w1, w2, P):
-    """odv.virtual.orientation.euler_torque: eqs. (3)-(6), torque on G in G, and sin dtheta."""
+def _euler_torque(RCG, w0, w1, w2, P, S):
+    """odv.virtual.orientation.euler_torque: eqs. (3)-(6), torque on G in G, and sin dtheta.
+
+    The angle errors go to S[SV_EANG:SV_EANG+3]. cos/sin of the angles are read off the
+    matrix instead of evaluated from the angles (same numbers to rounding, ~1e-16):
+    cos dphi = a02 / sin dtheta, sin dphi = a12 / sin dtheta, cos theta = a22 (the third
+    column of ^S R_G is (cos dphi sin dtheta, sin dphi sin dtheta, cos dtheta)).
+    """
     # eq. (3): ZYZ angles of ^S R_G = Ry(pi/2) ^C R_G
     a02, a12, a22 = RCG[8], RCG[5], -RCG[2]
     st = math.hypot(a02, a12)
@@ -306,12 +317,14 @@ def _euler_torque(RCG, w0, w1, w2, P):
     if st >= 1e-12:
         dphi = math.atan2(a12, a02)
         dpsi = math.atan2(RCG[1] * -1.0, RCG[0])
+        cf, sf = a02 / st, a12 / st
     else:
         dphi = 0.0
         dpsi = math.atan2(RCG[3], RCG[6] if a22 > 0.0 else -RCG[6])
+        cf, sf = 1.0, 0.0
     e0, e1, e2 = dphi, dtheta - HALF_PI, dpsi
-    theta = e1 + HALF_PI
-    cf, sf, ct = math.cos(dphi), math.sin(dphi), math.cos(theta)
+    S[SV_EANG], S[SV_EANG + 1], S[SV_EANG + 2] = e0, e1, e2
+    ct = a22
     # R_SG = R_SC R_CG: rows (r2, r1, -r0) of R_CG
     s00, s01, s02 = RCG[6], RCG[7], RCG[8]
     s10, s11, s12 = RCG[3], RCG[4], RCG[5]
@@ -383,7 +396,7 @@ def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
             for j in range(3):
                 RCG[3 * i + j] = (P[VM_R_C + i] * R[j] + P[VM_R_C + 3 + i] * R[3 + j]
                                   + P[VM_R_C + 6 + i] * R[6 + j])
-        t0, t1, t2, st = _euler_torque(RCG, w0, w1, w2, P)
+        t0, t1, t2, st = _euler_torque(RCG, w0, w1, w2, P, S)
         if st < S[SV_LAST_SIN]:
             S[SV_LAST_SIN] = st
     else:
@@ -474,6 +487,19 @@ def vim_step(P, S, F, scratch):
 @njit(cache=True)
 def vim_energy(P, S):
     """VirtualModel.energy (fixed C): kinetic + springs about C + virtual gravity [J]."""
+    return _vim_energy(P, S, False)
+
+
+@njit(cache=True)
+def vim_energy_after_step(P, S):
+    """vim_energy right after vim_step (or cycle_step): the Euler-angle errors of the new
+    state are those vim_step's last vim_deriv call (at that state, from the same R_OG bits)
+    left in S[SV_EANG:], so the four atan2/hypot of eq. (3) are not evaluated again."""
+    return _vim_energy(P, S, True)
+
+
+@njit(cache=True)
+def _vim_energy(P, S, after_step):
     y = SV_Y
     v0, v1, v2 = S[y + 7], S[y + 8], S[y + 9]
     w0, w1, w2 = S[y + 10], S[y + 11], S[y + 12]
@@ -489,8 +515,12 @@ def vim_energy(P, S):
     g = VM_MG_O
     U = 0.5 * (d0 * k0 + d1 * k1 + d2 * k2) - (P[g] * S[y] + P[g + 1] * S[y + 1]
                                                  + P[g + 2] * S[y + 2])
-    if P[VM_EULER] != 0.0:
-        RCG = np.empty(9)
+    if P[VM_EULER] != 0.0 and after_step:
+        e0, e1, e2 = S[SV_EANG], S[SV_EANG + 1], S[SV_EANG + 2]
+        k0, k1, k2 = _mv(P, VM_K_T, e0, e1, e2)
+        U += 0.5 * (e0 * k0 + e1 * k1 + e2 * k2)
+    elif P[VM_EULER] != 0.0:
+        RCG = S[SC_SCRATCH:SC_SCRATCH + 9]
         for i in range(3):
             for j in range(3):
                 RCG[3 * i + j] = (P[VM_R_C + i] * S[SV_R + j] + P[VM_R_C + 3 + i] * S[SV_R + 3 + j]
@@ -531,12 +561,20 @@ def _solve_rates(P, q_0, q_1, q_2, x0, x1, x2, lam):
     t1 = q_0
     t2 = t1 + q_1
     t3 = t2 + q_2
+    return _solve_rates_sc(P, math.sin(t1), math.sin(t2), math.sin(t3), math.cos(t1),
+                           math.cos(t2), math.cos(t3), x0, x1, x2, lam)
+
+
+@njit(cache=True, inline="always")
+def _solve_rates_sc(P, sn1, sn2, sn3, cs1, cs2, cs3, x0, x1, x2, lam):
+    """_solve_rates with sin/cos of the absolute angles t1, t2, t3 given (computed once per
+    cycle for both calls and J_dot qd)."""
     l1, l2, l3 = P[CT_L], P[CT_L + 1], P[CT_L + 2]
     w3 = x2
-    ux = x0 + l3 * math.sin(t3) * w3
-    uy = x1 - l3 * math.cos(t3) * w3
-    ax, ay = -l1 * math.sin(t1), l1 * math.cos(t1)
-    bx, by = -l2 * math.sin(t2), l2 * math.cos(t2)
+    ux = x0 + l3 * sn3 * w3
+    uy = x1 - l3 * cs3 * w3
+    ax, ay = -l1 * sn1, l1 * cs1
+    bx, by = -l2 * sn2, l2 * cs2
     if lam <= 0.0:
         det = ax * by - bx * ay  # = l1 l2 sin q2
         w1 = (by * ux - bx * uy) / det
@@ -577,6 +615,17 @@ def _fallback(P, S, qd):
 def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     """ModelFollowingController.step (IK, DLS, computed torque, handling-force compensation,
     momentum DOB, saturation, non-finite guard). Writes the torque to S[ST_TAU:ST_TAU+3]."""
+    u1 = q[0]
+    u2 = u1 + q[1]
+    u3 = u2 + q[2]
+    _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, math.sin(u1), math.sin(u2),
+                math.sin(u3), math.cos(u1), math.cos(u2), math.cos(u3))
+
+
+@njit(cache=True)
+def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, cu2, cu3):
+    """controller_step with sin/cos of the measured absolute angles q1, q1 + q2,
+    q1 + q2 + q3 given (cycle_step has them from the kinematics of E)."""
     S[ST_STEPS] += 1.0
     if not (_finite3(q) and _finite3(qd) and _finite3(x_ref) and _finite3(xd_ref)
             and _finite3(xdd_ref)):
@@ -599,7 +648,8 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     q2 = math.acos(D)
     if P[CT_ELBOW] < 0.0:
         q2 = -q2
-    q1 = math.atan2(wy, wx) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+    sq2 = math.sin(q2)
+    q1 = math.atan2(wy, wx) - math.atan2(l2 * sq2, l1 + l2 * math.cos(q2))
     q1 = n0 + _wrap(q1 - n0)
     q3 = phi - q1 - q2
     q3 = n2 + _wrap(q3 - n2)
@@ -608,7 +658,7 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     S[ST_UNREACHABLE] = 0.0 if ok else 1.0
     if not ok:
         S[ST_UNREACH_COUNT] += 1.0
-    s2 = abs(math.sin(q2))
+    s2 = abs(sq2)
     S[ST_MANIP] = s2
     lam = 0.0
     th = P[CT_STHR]
@@ -618,20 +668,24 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
         r = s2 / th
         lam = P[CT_DLS] * math.sqrt(1.0 - r * r)
         S[ST_SING_COUNT] += 1.0
-    qd0, qd1, qd2 = _solve_rates(P, q1, q2, q3, xd_ref[0], xd_ref[1], xd_ref[2], lam)
-    S[ST_QD_REF], S[ST_QD_REF + 1], S[ST_QD_REF + 2] = qd0, qd1, qd2
-    # J_dot qd at q_ref (ScaraModel.jdot_qd)
+    # sin/cos of the reference's absolute angles: shared by both rate solves and J_dot qd
     t1 = q1
     t2 = t1 + q2
     t3 = t2 + q3
+    st1, st2, st3 = math.sin(t1), math.sin(t2), math.sin(t3)
+    ct1, ct2, ct3 = math.cos(t1), math.cos(t2), math.cos(t3)
+    qd0, qd1, qd2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, xd_ref[0], xd_ref[1],
+                                    xd_ref[2], lam)
+    S[ST_QD_REF], S[ST_QD_REF + 1], S[ST_QD_REF + 2] = qd0, qd1, qd2
+    # J_dot qd at q_ref (ScaraModel.jdot_qd)
     w1 = qd0
     w2 = w1 + qd1
     w3 = w2 + qd2
     a1, a2, a3 = l1 * w1 * w1, l2 * w2 * w2, l3 * w3 * w3
-    j0 = -(a1 * math.cos(t1) + a2 * math.cos(t2) + a3 * math.cos(t3))
-    j1 = -(a1 * math.sin(t1) + a2 * math.sin(t2) + a3 * math.sin(t3))
-    qa0, qa1, qa2 = _solve_rates(P, q1, q2, q3, xdd_ref[0] - j0, xdd_ref[1] - j1,
-                                 xdd_ref[2] - 0.0, lam)
+    j0 = -(a1 * ct1 + a2 * ct2 + a3 * ct3)
+    j1 = -(a1 * st1 + a2 * st2 + a3 * st3)
+    qa0, qa1, qa2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, xdd_ref[0] - j0,
+                                    xdd_ref[1] - j1, xdd_ref[2] - 0.0, lam)
     S[ST_QDD_REF], S[ST_QDD_REF + 1], S[ST_QDD_REF + 2] = qa0, qa1, qa2
     # 3. computed torque with the nominal model: M(q) (ScaraModel.mass_matrix)
     a01, b01 = P[CT_AB], P[CT_AB + 1]
@@ -651,10 +705,11 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     M02 = m02 + m12 + d2
     M01 = m01 + m02 + d1 + 2.0 * m12 + d2
     M00 = d0 + d1 + d2 + 2.0 * (m01 + m02 + m12) + P[CT_ARM]
-    # coriolis and M_dot qd (ScaraModel._theta_terms)
-    cA, sA = math.cos(-q[1]), math.sin(-q[1])
-    cB, sB = math.cos(-(q[1] + q[2])), math.sin(-(q[1] + q[2]))
-    cC, sC = math.cos(-q[2]), math.sin(-q[2])
+    # coriolis and M_dot qd (ScaraModel._theta_terms, angles -q2, -(q2 + q3), -q3):
+    # cos is even and sin odd, exactly so in IEEE arithmetic with glibc's libm
+    cA, sA = c1, -sn1
+    cB, sB = c12, -s12
+    cC, sC = c2, -sn2
     fp01 = -a01 * sA + b01 * cA
     fp02 = -a02 * sB + b02 * cB
     fp12 = -a12 * sC + b12 * cC
@@ -688,11 +743,8 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     th = ST_TAU_H
     if _finite3(F_hat) and math.isfinite(F_hat[3]) and math.isfinite(F_hat[4]) \
             and math.isfinite(F_hat[5]):
-        u1 = q[0]
-        u2 = u1 + q[1]
-        u3 = u2 + q[2]
-        z1, z2, z3 = l1 * math.sin(u1), l2 * math.sin(u2), l3 * math.sin(u3)
-        y1, y2, y3 = l1 * math.cos(u1), l2 * math.cos(u2), l3 * math.cos(u3)
+        z1, z2, z3 = l1 * su1, l2 * su2, l3 * su3
+        y1, y2, y3 = l1 * cu1, l2 * cu2, l3 * cu3
         fx, fy, nz = F_hat[0], F_hat[1], F_hat[5]
         S[th] = -(z1 + z2 + z3) * fx + (y1 + y2 + y3) * fy + nz
         S[th + 1] = -(z2 + z3) * fx + (y2 + y3) * fy + nz
@@ -762,21 +814,23 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
 def cycle_step(P, S, q, qd, F_m_E):
     """odv.cycle.ControlCycle.step: kinematics -> observer (eqs. 19, 27, 26) -> VIM (eqs. 2-10)
     -> reference of E -> controller. The torque is left in S[SC_TAU:SC_TAU+3]."""
-    scratch = np.empty(64)
+    scratch = S[SC_SCRATCH:SC_SCRATCH + 64]
     l1, l2, l3 = P[CT_L], P[CT_L + 1], P[CT_L + 2]
     # E's pose and twist from the joint measurements (ScaraModel.fk_E, jacobian_E)
     t1 = q[0]
     t2 = t1 + q[1]
     t3 = t2 + q[2]
-    s1, s2, s3 = l1 * math.sin(t1), l2 * math.sin(t2), l3 * math.sin(t3)
-    c1, c2, c3 = l1 * math.cos(t1), l2 * math.cos(t2), l3 * math.cos(t3)
-    xE2 = t3  # phi_E (x_E, y_E are not needed: the observer uses the pose's rotation only)
+    sn1, sn2, sn3 = math.sin(t1), math.sin(t2), math.sin(t3)
+    cs1, cs2, cs3 = math.cos(t1), math.cos(t2), math.cos(t3)
+    s1, s2, s3 = l1 * sn1, l2 * sn2, l3 * sn3
+    c1, c2, c3 = l1 * cs1, l2 * cs2, l3 * cs3
+    # phi_E = t3 (x_E, y_E are not needed: the observer uses the pose's rotation only)
     v0 = -(s1 + s2 + s3) * qd[0] + -(s2 + s3) * qd[1] + -s3 * qd[2]
     v1 = (c1 + c2 + c3) * qd[0] + (c2 + c3) * qd[1] + c3 * qd[2]
     wz = 1.0 * qd[0] + 1.0 * qd[1] + 1.0 * qd[2]
     # R_OE = rot_z(phi_E); twist of E in O
     R_OE = scratch[0:9]
-    cz, sz = math.cos(xE2), math.sin(xE2)
+    cz, sz = cs3, sn3  # cos, sin of phi_E
     R_OE[0], R_OE[1], R_OE[2] = cz, -sz, 0.0
     R_OE[3], R_OE[4], R_OE[5] = sz, cz, 0.0
     R_OE[6], R_OE[7], R_OE[8] = 0.0, 0.0, 1.0
@@ -835,6 +889,7 @@ def cycle_step(P, S, q, qd, F_m_E):
     Fa = SC_F_A_E_O_HAT
     S[Fa], S[Fa + 1], S[Fa + 2] = fo0, fo1, fo2
     S[Fa + 3], S[Fa + 4], S[Fa + 5] = no0 + k0, no1 + k1, no2 + k2
-    controller_step(P, S, q, qd, S[x:x + 3], S[xd:xd + 3], S[xdd:xdd + 3], S[Fa:Fa + 6])
+    _controller(P, S, q, qd, S[x:x + 3], S[xd:xd + 3], S[xdd:xdd + 3], S[Fa:Fa + 6], sn1, sn2,
+                sn3, cs1, cs2, cs3)
     for i in range(3):
         S[SC_TAU + i] = S[ST_TAU + i]

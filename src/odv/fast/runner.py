@@ -210,6 +210,8 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
     qdt = np.zeros(3)
     qm = np.zeros(3)
     qdm = np.zeros(3)
+    m = np.zeros(6)
+    RB = np.zeros(9)
     Fm = SE[SE_OUT:SE_OUT + 6]
     nbuf = buf.shape[0]
     h = FP[F_H]
@@ -238,7 +240,6 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
             Ft[3 + i] = sensordata[IP[I_SENS_N] + i]
         # --- F/T sensor (ForceTorqueSensor.step)
         if int(SE[SE_K]) % IP[I_PERIOD] == 0:
-            m = np.empty(6)
             for i in range(6):
                 m[i] = Ft[i] + FP[F_BIAS + i]
             if IP[I_STD_ANY] != 0:
@@ -310,7 +311,6 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
             row[cols[9] + i] = Fm[i]
             row[cols[10] + i] = S[K.SC_F_BA_B_HAT + i]
         # true operator wrench moved to B, in B: shift_wrench(F_a_O, R_BO, R_BO (p_OH - p_OB))
-        RB = np.empty(9)
         K._mm(site_xmat[iE], 0, FP, F_R_EB, RB, 0)  # R_OB = R_OE R_EB
         Fa = OPS[OS_F:OS_F + 6]
         f0, f1, f2 = K._mtv(RB, 0, Fa[0], Fa[1], Fa[2])
@@ -347,7 +347,7 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
         row[cols[21]] = site_xpos[iH, 1]
         row[cols[22]] = S[K.SV_Y]
         row[cols[23]] = S[K.SV_Y + 1]
-        row[cols[24]] = K.vim_energy(P, S)
+        row[cols[24]] = K.vim_energy_after_step(P, S)
         # --- divergence: reported as a result, never raised
         finite = True
         for i in range(qpos.shape[0]):
