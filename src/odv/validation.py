@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from odv.errors import ParameterError
 
@@ -51,7 +53,7 @@ def integer(key: str, value: object, minimum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         if not (isinstance(value, float) and value.is_integer()):
             raise ParameterError(key, "must be an integer", value)
-    n = int(value)  # type: ignore[arg-type]
+    n = int(value)
     if minimum is not None and n < minimum:
         raise ParameterError(key, f"must be >= {minimum}", value)
     return n
@@ -65,7 +67,8 @@ def one_of(key: str, value: object, choices: Iterable[str]) -> str:
 
 
 def symmetric(key: str, value: object, tol: float = 1e-9) -> np.ndarray:
-    M = finite_array(key, value, (3, 3)) if np.ndim(value) == 2 else _diag(key, value)
+    M = (finite_array(key, value, (3, 3)) if np.ndim(cast(ArrayLike, value)) == 2
+         else _diag(key, value))
     if not np.allclose(M, M.T, atol=tol * max(1.0, float(np.abs(M).max()))):
         raise ParameterError(key, "must be symmetric", value)
     return M

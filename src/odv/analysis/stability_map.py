@@ -37,6 +37,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+from numpy.typing import NDArray
 
 from odv.analysis.one_dof import OneDofParams, interconnection
 from odv.analysis.sampled import sampled_blocks
@@ -105,7 +106,7 @@ def _check_grid(ratios: Any, delays: Any) -> tuple[np.ndarray, np.ndarray]:
     return r, d.astype(int)
 
 
-def _nd(tf: ct.TransferFunction) -> tuple[np.ndarray, np.ndarray]:
+def _nd(tf: ct.TransferFunction) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return np.asarray(tf.num[0][0], dtype=float), np.asarray(tf.den[0][0], dtype=float)
 
 

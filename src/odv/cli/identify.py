@@ -119,5 +119,5 @@ def _jsonable(x: object) -> object:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if hasattr(x, "tolist"):
-        return x.tolist()  # type: ignore[union-attr]
+        return x.tolist()
     raise TypeError(type(x).__name__)

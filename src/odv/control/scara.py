@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,14 +92,14 @@ class ScaraParams:
         s(self, "payload_izz", v.nonnegative("payload_izz", self.payload_izz, "kg m^2"))
 
     @classmethod
-    def with_paper_rod(cls, **overrides: object) -> ScaraParams:
+    def with_paper_rod(cls, **overrides: Any) -> ScaraParams:
         """robot.md's SCARA holding the paper's rod (Table III) at E."""
-        kw: dict[str, object] = dict(PAPER_ROD)
+        kw: dict[str, Any] = dict(PAPER_ROD)
         kw.update(overrides)
-        return cls(**kw)  # type: ignore[arg-type]
+        return cls(**kw)
 
-    def replace(self, **changes: object) -> ScaraParams:
-        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+    def replace(self, **changes: Any) -> ScaraParams:
+        return dataclasses.replace(self, **changes)
 
 
 #: The paper's rod (Table III, robot.md, docs/frames.md): m = 1.12 kg, COM B = E + l_b Z_B with

@@ -24,6 +24,7 @@ Choices (docs/observer.md gives the reasons):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,7 +54,7 @@ METHODS = ("dob", "easy")
 
 def _per_channel(key: str, value: object) -> Array:
     """One positive number for all 12 filters, or 12 positive numbers."""
-    if np.ndim(value) == 0:  # type: ignore[arg-type]
+    if np.ndim(cast(ArrayLike, value)) == 0:
         arr = np.full(12, val.positive(key, value))
     else:
         arr = val.finite_array(key, value, (12,)).copy()
@@ -110,9 +111,9 @@ class ObserverParams:
              val.one_of("discretisation", self.discretisation, DISCRETISATIONS))
 
     @classmethod
-    def paper_rod(cls, **overrides: object) -> ObserverParams:
+    def paper_rod(cls, **overrides: Any) -> ObserverParams:
         """The rod with a weight of Tables II-III held at E as in docs/frames.md."""
-        return cls(**overrides)  # type: ignore[arg-type]
+        return cls(**overrides)
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,9 @@ class HandlingWrenchObserver:
     def __init__(self, params: ObserverParams, dt: float):
         self.params = params
         self.dt = val.positive("dt", dt, "s")
-        wn, zeta = params.q_omega_n, params.q_zeta
+        # __post_init__ made both read-only float arrays of 12 (see _per_channel)
+        wn = np.asarray(params.q_omega_n, dtype=float)
+        zeta = np.asarray(params.q_zeta, dtype=float)
         nyq = np.pi / self.dt
         if np.any(wn >= nyq):
             raise ParameterError("q_omega_n", f"must be below the Nyquist frequency pi/dt = "

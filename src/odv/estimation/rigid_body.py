@@ -81,11 +81,11 @@ class SinusoidalMotion:
         ax = np.asarray(self.axis_a, float)
         bx = np.asarray(self.axis_b, float)
         ax, bx = ax / np.linalg.norm(ax), bx / np.linalg.norm(bx)
-        al, dal, ddal = _sin(np.array(self.alpha[1]), np.array(self.alpha[2]),
-                             np.array(self.alpha[3]), t)
-        be, dbe, ddbe = _sin(np.array(self.beta[1]), np.array(self.beta[2]),
-                             np.array(self.beta[3]), t)
-        al, be = float(al) + self.alpha[0], float(be) + self.beta[0]
+        al_s, dal, ddal = _sin(np.array(self.alpha[1]), np.array(self.alpha[2]),
+                               np.array(self.alpha[3]), t)
+        be_s, dbe, ddbe = _sin(np.array(self.beta[1]), np.array(self.beta[2]),
+                               np.array(self.beta[3]), t)
+        al, be = float(al_s) + self.alpha[0], float(be_s) + self.beta[0]
         R1, R2 = so3_exp(al * ax), so3_exp(be * bx)
         a_in_B = R2.T @ ax
         w_B = float(dal) * a_in_B + float(dbe) * bx

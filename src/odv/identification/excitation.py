@@ -15,6 +15,7 @@ point (joints, E, the object's envelope).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,7 +87,7 @@ class ExcitationParams:
             raise ParameterError("b", "sum of k b_k must be 0 (zero start acceleration)", b @ k)
 
     @classmethod
-    def from_free(cls, free: ArrayLike, n_harmonics: int, **kw: object) -> ExcitationParams:
+    def from_free(cls, free: ArrayLike, n_harmonics: int, **kw: Any) -> ExcitationParams:
         """From the 3 * 2 (K - 1) free coefficients (harmonics 2..K of a and b); harmonic 1
         takes the values that satisfy the start-at-rest constraints."""
         K = int(n_harmonics)
@@ -94,7 +95,7 @@ class ExcitationParams:
         k = np.arange(2, K + 1)
         a = np.concatenate([-x[:, 0].sum(axis=1, keepdims=True), x[:, 0]], axis=1)
         b = np.concatenate([-(x[:, 1] @ k)[:, None], x[:, 1]], axis=1)
-        return cls(a, b, **kw)  # type: ignore[arg-type]
+        return cls(a, b, **kw)
 
     @property
     def duration(self) -> float:

@@ -22,6 +22,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,6 +42,9 @@ from odv.identification.least_squares import (
 )
 from odv.identification.parameters import R_EB_FRAMES_MD, InertialParameters
 from odv.identification.scara_kinematics import JOINT_LIMITS, point_speeds, scara_kinematics
+
+if TYPE_CHECKING:
+    from odv.sim.plant import ScaraPlant
 
 Array = NDArray[np.float64]
 
@@ -191,7 +195,7 @@ def run_excitation(
     scenario,  # noqa: ANN001 (odv.experiments.scenario.Scenario)
     params: IdentificationRunParams | None = None,
     progress: Callable[[float], None] | None = None,
-) -> tuple[ExcitationLog, FourierExcitation, object]:
+) -> tuple[ExcitationLog, FourierExcitation, ScaraPlant]:
     """Run the excitation on the scenario's plant (its ``[object]``, sensor and encoders, no
     operator). Returns the log, the trajectory and the plant (for its true object)."""
     from odv.experiments.runner import make_plant

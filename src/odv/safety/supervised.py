@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from odv.control.model_following import ModelFollowingController
 from odv.cycle import ControlCycle, unwrap
 from odv.safety.supervisor import (
     BIT,
@@ -96,7 +97,9 @@ class SupervisedControlCycle:
         self.controller = cycle.controller
         if isinstance(self.controller, _GuardedController):
             self.controller = self.controller._inner
-        cycle.controller = _GuardedController(self.controller, self)
+        # a duck-typed proxy: every attribute but step() is the wrapped controller's
+        cycle.controller = cast(ModelFollowingController,
+                                _GuardedController(self.controller, self))
         g = cycle.geometry
         self._R_GB = g.R_EG.T @ g.R_EB
         self._xE = np.zeros(3)

@@ -15,6 +15,11 @@ from odv.experiments.layout import DISC_RADIUS
 from odv.sim.plant import Q0, ScaraPlant
 
 
+def _xy(p: np.ndarray) -> tuple[float, float]:
+    """The (x_O, y_O) of a point, as matplotlib's stubs want a 2-tuple."""
+    return float(p[0]), float(p[1])
+
+
 def draw_layout(path: str | Path, q0: tuple[float, float, float] = Q0) -> Path:
     """Draw the layout at joint angles ``q0`` (rad) and save it to ``path`` (PNG, SVG, ...)."""
     import matplotlib
@@ -38,10 +43,10 @@ def draw_layout(path: str | Path, q0: tuple[float, float, float] = Q0) -> Path:
     ax.plot(chain[:, 0], chain[:, 1], "-", color="tab:blue", lw=6, alpha=0.6, label="SCARA links")
     ax.plot(chain[:-1, 0], chain[:-1, 1], "o", color="k", ms=7, label="joints j1, j2, j3")
     ax.plot(*zip(p_OE[:2], rod_end[:2], strict=True), "-", color="goldenrod", lw=3, label="rod")
-    ax.add_patch(Circle(rod_end[:2], 0.03, color="saddlebrown", label="end weight"))
+    ax.add_patch(Circle(_xy(rod_end), 0.03, color="saddlebrown", label="end weight"))
     ax.add_patch(
         Circle(
-            p_OG[:2],
+            _xy(p_OG),
             DISC_RADIUS,
             fill=False,
             ls="--",
@@ -54,7 +59,7 @@ def draw_layout(path: str | Path, q0: tuple[float, float, float] = Q0) -> Path:
     colors = {"E": "red", "B": "blue", "H": "magenta", "G = C": "green"}
     for name, p in pts.items():
         ax.plot(p[0], p[1], "o", color=colors[name], ms=6)
-        ax.annotate(name, p[:2], textcoords="offset points", xytext=(6, 6), fontsize=11)
+        ax.annotate(name, _xy(p), textcoords="offset points", xytext=(6, 6), fontsize=11)
     # axes of E (X_E, Y_E) and the horizontal axes of B (Y_B, Z_B)
     s = 0.08
     for vec, lab, col in (
@@ -66,11 +71,11 @@ def draw_layout(path: str | Path, q0: tuple[float, float, float] = Q0) -> Path:
         base = p_OE if lab.endswith("E") else p_OB
         ax.annotate(
             "",
-            base[:2] + s * vec[:2],
-            base[:2],
+            _xy(base + s * vec),
+            _xy(base),
             arrowprops={"arrowstyle": "->", "color": col, "lw": 1.2},
         )
-        ax.text(*(base[:2] + 1.15 * s * vec[:2]), lab, color=col, fontsize=9)
+        ax.text(*_xy(base + 1.15 * s * vec), lab, color=col, fontsize=9)
     ax.annotate("", (0.1, 0.0), (0.0, 0.0), arrowprops={"arrowstyle": "->"})
     ax.annotate("", (0.0, 0.1), (0.0, 0.0), arrowprops={"arrowstyle": "->"})
     ax.text(0.1, -0.03, "X_O")

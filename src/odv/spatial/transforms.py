@@ -48,7 +48,7 @@ def shift_wrench(F_A: ArrayLike, R_BA: ArrayLike, p_BA_B: ArrayLike) -> Array:
     F_A = np.asarray(F_A, dtype=float)
     R = np.asarray(R_BA, dtype=float)
     f = np.einsum("...ij,...j->...i", R, F_A[..., :3])
-    n = np.einsum("...ij,...j->...i", R, F_A[..., 3:]) + np.cross(p_BA_B, f)
+    n = np.einsum("...ij,...j->...i", R, F_A[..., 3:]) + np.cross(np.asarray(p_BA_B), f)
     return np.concatenate([f, n], axis=-1)
 
 
@@ -57,7 +57,7 @@ def shift_twist(V_A: ArrayLike, R_BA: ArrayLike, p_BA_B: ArrayLike) -> Array:
     V_A = np.asarray(V_A, dtype=float)
     R = np.asarray(R_BA, dtype=float)
     w = np.einsum("...ij,...j->...i", R, V_A[..., 3:])
-    v = np.einsum("...ij,...j->...i", R, V_A[..., :3]) + np.cross(p_BA_B, w)
+    v = np.einsum("...ij,...j->...i", R, V_A[..., :3]) + np.cross(np.asarray(p_BA_B), w)
     return np.concatenate([v, w], axis=-1)
 
 

@@ -142,6 +142,6 @@ def simulate_reference(
             raise RuntimeError(f"reference integration failed at sample {k}: {sol.message}")
         y = sol.y[:, -1]
         out[k + 1] = y
-    t = dt * np.arange(n + 1)
+    t = dt * np.arange(n + 1, dtype=float)
     return ReferenceTrajectory(t, out[:, 0:3].copy(), out[:, 3:12].reshape(-1, 3, 3).copy(),
                                out[:, 12:15].copy(), out[:, 15:18].copy())
