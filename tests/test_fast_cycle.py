@@ -189,6 +189,9 @@ def test_kernels_individually():
         _close(vim.quat_OG_wxyz, S[K.SV_Y + 3:K.SV_Y + 7], "vim q")
         _close(vim.dw_OG_G, S[K.SV_ACC + 3:K.SV_ACC + 6], "vim dw")
         assert K.vim_energy(P, S) == pytest.approx(vim.energy(), rel=RTOL)
+        # the runner's shortcut: the Euler errors vim_step's last derivative call left behind
+        # are those of the new state, computed from the same bits of R_OG
+        assert K.vim_energy_after_step(P, S) == K.vim_energy(P, S)
         q = Q0 + 0.2 * rng.standard_normal(3)
         qd = rng.standard_normal(3)
         x = ref.kin.fk_E(q + 0.01)

@@ -14,7 +14,7 @@ import pytest
 
 from odv.experiments.log import COLUMNS
 from odv.experiments.runner import run_scenario
-from odv.experiments.scenario import load_scenario
+from odv.experiments.scenario import ObjectParams, load_scenario
 from odv.fast.runner import run_scenario_fast
 from odv.sim.sensors import EncoderParams, ForceTorqueSensorParams
 
@@ -76,3 +76,30 @@ def test_progress_is_reported():
     res = run_scenario_fast(_short("E2", 0.2), progress=seen.append)
     assert seen and seen[-1] == pytest.approx(1.0)
     assert all(np.diff(seen) > 0) and res.log.n == 100
+
+
+def test_repeated_runs_are_identical():
+    """run_scenario_fast reuses idle plants and memoises the cycle's reset: a run is the
+    same, bit for bit, whether it is the first in the process or follows others (also of
+    another scenario, which must not leak state through the pool)."""
+    sc = _short("E2", 0.3)
+    first = run_scenario_fast(sc)
+    run_scenario_fast(_short("E1", 0.1))
+    run_scenario_fast(sc.replace(run=dataclasses.replace(sc.run, max_tracking_error=1e-5)))
+    again = run_scenario_fast(sc)
+    n = first.log.n
+    assert n == again.log.n == sc.run.n_steps
+    np.testing.assert_array_equal(first.log.data[:n], again.log.data[:n])
+    assert first.warnings == again.warnings
+
+
+def test_matches_reference_with_another_real_object():
+    """The real object of the scenario is the plant's (make_plant), not the packaged rod."""
+    obj = ObjectParams(mass=2.5, p_EB_E=(0.0, -0.30, 0.04),
+                       inertia_B=(2.0e-2, 2.0e-2, 1.0e-3))
+    sc = _short("E2", 0.3, object=obj)
+    a, b = run_scenario(sc), run_scenario_fast(sc)
+    _agree(a, b)
+    # the heavier object is felt: the wrench at E differs from the default rod's run
+    rod = run_scenario_fast(_short("E2", 0.3))
+    assert np.abs(b.log.group("F_m_E_meas_fx", 6) - rod.log.group("F_m_E_meas_fx", 6)).max() > 1.0

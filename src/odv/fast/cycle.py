@@ -159,6 +159,7 @@ def pack_state(ref: ControlCycle, S: np.ndarray | None = None) -> np.ndarray:
 
 
 _REF_CACHE: dict[bytes, ControlCycle] = {}
+_RESET_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _reference_cycle(*args) -> ControlCycle:
@@ -170,8 +171,26 @@ def _reference_cycle(*args) -> ControlCycle:
     if ref is None:
         if len(_REF_CACHE) > 64:
             _REF_CACHE.clear()
+            _RESET_CACHE.clear()
         ref = _REF_CACHE[key] = ControlCycle(*args)
+        ref._odv_fast_key = key  # type: ignore[attr-defined]
     return ref
+
+
+def _reset_arrays(ref: ControlCycle, q: ArrayLike, F_m_E: ArrayLike) -> tuple:
+    """(P, S) of ``ref`` reset at (q, F_m_E): computed once per process per parameter set
+    and inputs (ControlCycle.reset costs ~1 ms: validation, eigen-decompositions,
+    quaternions), then copied. A reset is a function of these inputs only."""
+    qa, Fa = np.asarray(q, dtype=float), np.asarray(F_m_E, dtype=float)
+    key = (ref._odv_fast_key, qa.shape, qa.tobytes(), Fa.shape,  # type: ignore[attr-defined]
+           Fa.tobytes())
+    hit = _RESET_CACHE.get(key)
+    if hit is None:
+        ref.reset(q, F_m_E)
+        if len(_RESET_CACHE) > 256:
+            _RESET_CACHE.clear()
+        hit = _RESET_CACHE[key] = (pack_params(ref), pack_state(ref))
+    return hit
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -353,9 +372,9 @@ class FastControlCycle:
 
     def reset(self, q: ArrayLike, F_m_E: ArrayLike) -> None:
         """As ControlCycle.reset: at rest at ``q`` holding the object (reading ``F_m_E``)."""
-        self._ref.reset(q, F_m_E)
-        self._P[:] = pack_params(self._ref)
-        pack_state(self._ref, self._S)
+        P, S = _reset_arrays(self._ref, q, F_m_E)
+        self._P[:] = P
+        self._S[:] = S
         self.vim = _VirtualModelView(self._P, self._S, self.dt)
 
     def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike) -> np.ndarray:

@@ -26,6 +26,7 @@ import ctypes
 import glob
 import math
 import os
+import pickle
 import time
 from collections.abc import Callable
 
@@ -34,7 +35,7 @@ from numba import njit
 
 from odv.experiments import layout as L
 from odv.experiments.log import INDEX, RunLog
-from odv.experiments.runner import RunResult
+from odv.experiments.runner import RunResult, make_plant
 from odv.experiments.scenario import Scenario
 from odv.fast import kernels as K
 from odv.fast.cycle import FastControlCycle
@@ -48,6 +49,9 @@ REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error
            "MuJoCo warning")
 
 _MJ: tuple | None = None
+#: idle plants by (physics_dt, integrator, real object): compiling the MJCF costs ~1 ms; a
+#: plant is taken out while a run uses it and put back afterwards (see _take_plant)
+_PLANTS: dict[bytes, list] = {}
 #: wall-clock split of the last run_scenario_fast call: set-up and compiled loop (s)
 LAST_TIMING: dict[str, float] = {}
 
@@ -371,17 +375,44 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
     return k1, 0
 
 
+def _take_plant(scenario: Scenario):
+    """The scenario's plant (odv.experiments.runner.make_plant), at rest at q0: an idle one
+    with the same physics_dt, integrator and real object, reset, or a new one.
+
+    ``ScaraPlant.reset`` is ``mj_resetData`` (what ``mj_makeData`` does to a new MjData) +
+    q0 + ``mj_forward``, so a reused plant starts from the same bits as a new one
+    (tests/test_fast_runner.py checks that repeated runs are identical)."""
+    rp = scenario.run
+    key = pickle.dumps((rp.physics_dt, rp.integrator, scenario.object))
+    idle = _PLANTS.get(key)
+    if idle:
+        plant = idle.pop()
+        plant.reset(rp.q0)
+        return key, plant
+    return key, make_plant(scenario)
+
+
+def _give_back(key: bytes, plant) -> None:
+    plant.set_operator(None)
+    if sum(len(v) for v in _PLANTS.values()) < 16:
+        _PLANTS.setdefault(key, []).append(plant)
+
+
 def run_scenario_fast(
     scenario: Scenario, progress: Callable[[float], None] | None = None
 ) -> RunResult:
     """As :func:`odv.experiments.runner.run_scenario`, in one compiled loop (module doc)."""
-    from odv.sim.plant import ScaraPlant
-
     t_start = time.perf_counter()
+    key, plant = _take_plant(scenario)
+    try:
+        return _run(scenario, plant, progress, t_start)
+    finally:
+        _give_back(key, plant)
+
+
+def _run(scenario: Scenario, plant, progress, t_start: float) -> RunResult:
     rp = scenario.run
     dt = rp.control_dt
-    plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
-    plant.reset(rp.q0)
     operator = Operator(scenario.operator, rp.physics_dt)
     plant.set_operator(operator)
     sensor = ForceTorqueSensor(scenario.sensor, dt)
