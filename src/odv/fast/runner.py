@@ -42,7 +42,8 @@ from odv.fast.cycle import FastControlCycle
 from odv.sim.operator import Operator
 from odv.sim.sensors import Encoders, ForceTorqueSensor
 
-__all__ = ["run_scenario_fast", "mujoco_functions", "REASONS"]
+__all__ = ["run_scenario_fast", "mujoco_function", "mujoco_functions", "REASONS", "LAST_TIMING",
+           "LAST_INPUTS"]
 
 #: divergence codes returned by the loop kernel (same texts as the reference runner)
 REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error above {} m",
@@ -54,6 +55,21 @@ _MJ: tuple | None = None
 _PLANTS: dict[bytes, list] = {}
 #: wall-clock split of the last run_scenario_fast call: set-up and compiled loop (s)
 LAST_TIMING: dict[str, float] = {}
+#: with run_scenario_fast(..., record_inputs=True): per physics step, the ctrl (3) and the
+#: object's xfrc_applied (6) of the last run (benchmarks replay them in bare MuJoCo)
+LAST_INPUTS: dict[str, np.ndarray] = {}
+
+
+def mujoco_function(name: str, *argtypes):
+    """ctypes pointer to the void function ``name`` of the libmujoco that the ``mujoco``
+    package loaded (default arguments: ``(const mjModel*, mjData*)``), callable from numba."""
+    import mujoco
+
+    folder = os.path.dirname(mujoco.__file__)
+    lib = ctypes.CDLL(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
+    vp = ctypes.c_void_p
+    argtypes = argtypes or (vp, vp)
+    return ctypes.CFUNCTYPE(None, *argtypes)(ctypes.cast(getattr(lib, name), vp).value)
 
 
 def mujoco_functions() -> tuple:
@@ -61,18 +77,10 @@ def mujoco_functions() -> tuple:
     libmujoco that the ``mujoco`` package loaded."""
     global _MJ
     if _MJ is None:
-        import mujoco
-
-        folder = os.path.dirname(mujoco.__file__)
-        lib = ctypes.CDLL(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
         vp, ci = ctypes.c_void_p, ctypes.c_int
-
-        def fn(name: str, *args):
-            return ctypes.CFUNCTYPE(None, *args)(ctypes.cast(getattr(lib, name), vp).value)
-
-        _MJ = (fn("mj_step1", vp, vp), fn("mj_step2", vp, vp),
-               fn("mj_forwardSkip", vp, vp, ci, ci),
-               fn("mj_objectVelocity", vp, vp, ci, ci, vp, ci))
+        _MJ = (mujoco_function("mj_step1"), mujoco_function("mj_step2"),
+               mujoco_function("mj_forwardSkip", vp, vp, ci, ci),
+               mujoco_function("mj_objectVelocity", vp, vp, ci, ci, vp, ci))
     return _MJ
 
 
@@ -184,10 +192,14 @@ def operator_step(OPP, OPS, wp, pH0, pH1, vH0, vH1, phi, phid):
 
 @njit(cache=True)
 def _apply_operator(objvel, ma, da, IP, OPP, OPS, wp, qpos, site_xpos, xipos, xfrc, vel6,
-                    advance):
-    """ScaraPlant._apply_operator: the grip wrench from H's motion, into xfrc_applied."""
+                    advance, fresh):
+    """ScaraPlant._apply_operator: the grip wrench from H's motion, into xfrc_applied.
+
+    ``fresh=False``: vel6 already holds H's velocity at this state (the first substep of a
+    period runs on the state the previous period's last call evaluated)."""
     iH = IP[I_IH]
-    objvel(ma, da, IP[I_OBJ_SITE], iH, vel6.ctypes.data, 0)  # [w; v] in world axes
+    if fresh:
+        objvel(ma, da, IP[I_OBJ_SITE], iH, vel6.ctypes.data, 0)  # [w; v] in world axes
     phi = (qpos[IP[I_QADR]] + qpos[IP[I_QADR + 1]]) + qpos[IP[I_QADR + 2]]
     pH0, pH1, pH2 = site_xpos[iH, 0], site_xpos[iH, 1], site_xpos[iH, 2]
     if advance:
@@ -206,8 +218,11 @@ def _apply_operator(objvel, ma, da, IP, OPP, OPS, wp, qpos, site_xpos, xipos, xf
 @njit(cache=True)
 def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos, site_xmat,
              xipos, xfrc, sensordata, warn, IP, FP, OPP, OPS, wp, SE, buf, noise, P, S, log,
-             cols, k0, k1):
-    """Control periods k0..k1-1 of the closed loop; returns (k_done, reason code)."""
+             cols, k0, k1, rec):
+    """Control periods k0..k1-1 of the closed loop; returns (k_done, reason code).
+
+    ``rec`` (rows = physics steps, or 0 rows): if given, row k * substeps + s receives the
+    ctrl (3) and the object's xfrc_applied (6) that physics step s of period k used."""
     vel6 = np.zeros(6)
     Ft = np.zeros(6)
     qt = np.zeros(3)
@@ -229,12 +244,18 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
             if s > 0:  # the first mj_step1 would repeat the last period's (see module doc)
                 step1(ma, da)
             _apply_operator(objvel, ma, da, IP, OPP, OPS, wp, qpos, site_xpos, xipos, xfrc,
-                            vel6, True)
+                            vel6, True, s > 0 or k == k0)
+            if rec.shape[0]:
+                r = k * IP[I_SUBSTEPS] + s
+                for i in range(3):
+                    rec[r, i] = ctrl[IP[I_ACT + i]]
+                for i in range(6):
+                    rec[r, 3 + i] = xfrc[IP[I_BODY], i]
             step2(ma, da)
             SE[SE_TIME] += h
         step1(ma, da)
         _apply_operator(objvel, ma, da, IP, OPP, OPS, wp, qpos, site_xpos, xipos, xfrc, vel6,
-                        False)
+                        False, True)
         fwdskip(ma, da, IP[I_STAGE_VEL], 0)
         for i in range(3):
             qt[i] = qpos[IP[I_QADR + i]]
@@ -399,18 +420,22 @@ def _give_back(key: bytes, plant) -> None:
 
 
 def run_scenario_fast(
-    scenario: Scenario, progress: Callable[[float], None] | None = None
+    scenario: Scenario, progress: Callable[[float], None] | None = None, *,
+    record_inputs: bool = False,
 ) -> RunResult:
-    """As :func:`odv.experiments.runner.run_scenario`, in one compiled loop (module doc)."""
+    """As :func:`odv.experiments.runner.run_scenario`, in one compiled loop (module doc).
+
+    ``record_inputs`` also stores the MuJoCo inputs of every physics step in
+    :data:`LAST_INPUTS` (``ctrl``, ``xfrc_object``, ``body``)."""
     t_start = time.perf_counter()
     key, plant = _take_plant(scenario)
     try:
-        return _run(scenario, plant, progress, t_start)
+        return _run(scenario, plant, progress, t_start, record_inputs)
     finally:
         _give_back(key, plant)
 
 
-def _run(scenario: Scenario, plant, progress, t_start: float) -> RunResult:
+def _run(scenario: Scenario, plant, progress, t_start: float, record: bool) -> RunResult:
     rp = scenario.run
     dt = rp.control_dt
     operator = Operator(scenario.operator, rp.physics_dt)
@@ -488,6 +513,7 @@ def _run(scenario: Scenario, plant, progress, t_start: float) -> RunResult:
     step1, step2, fwdskip, objvel = mujoco_functions()
     warn = d.warning.number  # a live view of MuJoCo's warning counters
     P, S = cycle._P, cycle._S
+    rec = np.zeros((n * rp.substeps if record else 0, 9))
     chunk = max(1, n // 100) if progress is not None else n
     k, code = 0, 0
     t_loop = time.perf_counter()
@@ -496,11 +522,14 @@ def _run(scenario: Scenario, plant, progress, t_start: float) -> RunResult:
         k, code = run_loop(step1, step2, fwdskip, objvel, m._address, d._address, d.qpos,
                            d.qvel, d.ctrl, d.site_xpos, d.site_xmat, d.xipos, d.xfrc_applied,
                            d.sensordata, warn, IP, FP, OPP, OPS, wp, SE, buf, noise, P, S,
-                           log.data, cols, k, k_end)
+                           log.data, cols, k, k_end, rec)
         log.n = k
         if progress is not None and code == 0 and k % chunk == 0:
             progress(k / n)
     LAST_TIMING.update(setup_s=t_loop - t_start, loop_s=time.perf_counter() - t_loop)
+    if record:
+        LAST_INPUTS.update(ctrl=rec[: k * rp.substeps, :3], xfrc_object=rec[: k * rp.substeps, 3:],
+                           body=np.array(plant._body_obj))
     plant._F_a_O[:] = OPS[OS_F : OS_F + 6]
     if code:
         result.diverged = True
