@@ -36,7 +36,8 @@ def filtered_truth(result: RunResult, component: str) -> np.ndarray:
     """The true wrench component through the observer's discrete Q (same filter, same dt)."""
     obs = result.scenario.observer
     i = {"fx": 6, "fy": 7, "fz": 8, "nx": 9, "ny": 10, "nz": 11}[component]
-    num, den = discretise(q_filter(float(obs.q_omega_n[i]), float(obs.q_zeta[i])),
+    wn, zeta = np.asarray(obs.q_omega_n, dtype=float), np.asarray(obs.q_zeta, dtype=float)
+    num, den = discretise(q_filter(float(wn[i]), float(zeta[i])),
                           result.scenario.run.control_dt, obs.discretisation)
     truth = result.log[f"F_Ba_B_true_{component}"]
     # start at steady state on the first sample, as the observer does

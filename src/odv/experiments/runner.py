@@ -86,7 +86,7 @@ def make_plant(scenario: Scenario):
     rp = scenario.run
     plant = ScaraPlant(physics_dt=rp.physics_dt, integrator=rp.integrator)
     obj = scenario.object
-    if not obj.is_default:
+    if obj.mass is not None:
         plant.set_object_inertial(obj.mass, obj.p_EB_E, obj.inertia_B, L.R_EB)
     plant.reset(rp.q0)
     return plant
@@ -158,6 +158,7 @@ def run_scenario(
             else:
                 tau = cycle.step(q_m, qd_m, F_m_meas).copy()
         vim = cycle.vim  # a parameter change may have replaced it
+        assert vim is not None
         F_hat_B = cycle.F_Ba_B_hat
 
         # --- log (ground truth beside every estimate)
