@@ -248,16 +248,22 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
     e1 = runs["E1_dob_realistic"]
     e1e = runs["E1_easy_realistic"]
     e2 = runs["E2_dob_realistic"]
-    easy_unstable = [r for r in easy_rows if r["estimator"] == "easy" and r["diverged"]]
-    dob_unstable = [r for r in easy_rows if r["estimator"] == "dob" and r["diverged"]]
-    e1_easy_any = [r for r in easy_rows if r["estimator"] == "easy" and r["diverged"]
-                   and r["virtual_mass_kg"] == 15.0]
+    dt_ms = 2.0
 
-    def fmt_cond(rows):
-        if not rows:
-            return "never, in the grid"
-        return "; ".join(f"m_d = {r['virtual_mass_kg']:g} kg, delay {r['delay_samples']}"
-                         for r in rows)
+    def onset(method: str) -> str:
+        """For each virtual mass, the smallest sensor delay at which ``method`` diverged."""
+        parts = []
+        for m_d in sorted({r["virtual_mass_kg"] for r in easy_rows}, reverse=True):
+            ds = sorted(r["delay_samples"] for r in easy_rows if r["estimator"] == method
+                        and r["virtual_mass_kg"] == m_d and r["diverged"])
+            parts.append(f"m_d = {m_d:g} kg: " + (f"from {ds[0] * dt_ms:g} ms" if ds
+                                                   else "never"))
+        return "; ".join(parts)
+
+    max_delay = max(r["delay_samples"] for r in easy_rows) * dt_ms
+    cond_div = [r for r in cond_rows if r["diverged"]]
+    e1_easy_diverged = any(r["diverged"] for r in easy_rows + cond_rows
+                           if r["estimator"] == "easy" and r.get("virtual_mass_kg", 15.0) == 15.0)
 
     lines = [
         "# odv reproduce: the paper's results beside odv's",
@@ -287,9 +293,11 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         f"{e1['estimate']['fz']['nrms_vs_filtered']:.3f} and "
         f"{e1e['estimate']['fz']['nrms_vs_filtered']:.3f}) | yes |",
         f"| IV-B | E1: the easy implementation became unstable on the real robot | "
-        f"simulated E1 (m_d = 15 kg) with the easy estimate diverged: "
-        f"{fmt_cond(e1_easy_any)}; easy diverged: {fmt_cond(easy_unstable)}; DOB diverged: "
-        f"{fmt_cond(dob_unstable)} | see the study below |",
+        f"sensor delay 0-{max_delay:g} ms, easy estimate diverged: {onset('easy')}. DOB: "
+        f"{onset('dob')}. Other Q / controller bandwidths at m_d = 15 kg: "
+        f"{len(cond_div)} of {len(cond_rows)} runs diverged | "
+        f"{'yes' if e1_easy_diverged else 'no'}: not with Table III's m_d/m = 13; only when "
+        "m_d approaches the rod's mass |",
         f"| IV-B, Figs. 13-14 | E2: the operator feels a disc on a spindle | hand-path nRMS "
         f"against the ideal disc {e2.get('fidelity', {}).get('hand_path_nrms', float('nan')):.3f}"
         f", heading nRMS {e2.get('fidelity', {}).get('heading_nrms', float('nan')):.3f}; "
