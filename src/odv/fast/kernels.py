@@ -224,7 +224,7 @@ def _unwrap(angle, previous):
 
 
 # ---------------------------------------------------------------- observer (eqs. 13-23)
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_step(P, S, F_m_E, R_OE, v_OE_O, w_OE_O):
     """HandlingWrenchObserver.step: ^E F_m, R_OE (row-major 9), twist of E in O -> ^B F_hat.
 
@@ -301,7 +301,7 @@ def observer_step(P, S, F_m_E, R_OE, v_OE_O, w_OE_O):
 
 
 # ---------------------------------------------------------------- virtual model (eqs. 2-10)
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _euler_torque(RCG, w0, w1, w2, P, S):
     """odv.virtual.orientation.euler_torque: eqs. (3)-(6), torque on G in G, and sin dtheta.
 
@@ -351,7 +351,7 @@ def _euler_torque(RCG, w0, w1, w2, P, S):
     return x0, x1, x2, st
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
     """VirtualModel._deriv for a fixed compliance centre: eqs. (2)/(7), (4)/(10), (8).
 
@@ -438,7 +438,7 @@ def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
     out[oo + 6] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def vim_step(P, S, F, scratch):
     """VirtualModel.step: RK4 with the wrench at G in G held, ``substeps`` steps per dt;
     then R_OG and the accelerations at the new state (what point_state reads)."""
@@ -498,7 +498,7 @@ def vim_energy_after_step(P, S):
     return _vim_energy(P, S, True)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _vim_energy(P, S, after_step):
     y = SV_Y
     v0, v1, v2 = S[y + 7], S[y + 8], S[y + 9]
@@ -622,7 +622,7 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
                 math.sin(u3), math.cos(u1), math.cos(u2), math.cos(u3))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, cu2, cu3):
     """controller_step with sin/cos of the measured absolute angles q1, q1 + q2,
     q1 + q2 + q3 given (cycle_step has them from the kinematics of E)."""

@@ -112,7 +112,7 @@ _LOG_COLS = ("t", "q1", "qd1", "q1_meas", "tau1", "x_E", "y_E", "phi_E", "x_E_re
              "y_H", "x_G_vim", "y_G_vim", "vim_energy")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _min_jerk(tau):
     if tau <= 0.0:
         return 0.0, 0.0, 0.0
@@ -125,7 +125,7 @@ def _min_jerk(tau):
     return s, ds, dds
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _intent(OPP, wp, t):
     """Operator.intent: intended grip point, its velocity, heading and rate at t."""
     n = wp.shape[0]
@@ -158,7 +158,7 @@ def _intent(OPP, wp, t):
             OPP[O_PSI0] + psi, r)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def operator_wrench(OPP, OPS, pH0, pH1, vH0, vH1, phi, phid):
     """Operator.wrench: the grip wrench on the object at H (fx, fy, nz) in O."""
     fx = OPP[O_KG] * (OPS[OS_PH] - pH0) + OPP[O_DG] * (OPS[OS_VH] - vH0)
@@ -169,7 +169,7 @@ def operator_wrench(OPP, OPS, pH0, pH1, vH0, vH1, phi, phid):
     return fx, fy, nz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def operator_step(OPP, OPS, wp, pH0, pH1, vH0, vH1, phi, phid):
     """Operator.step: the wrench at the current hand state, then the hand advanced by dt
     (arm impedance toward the minimum-jerk intent, semi-implicit Euler)."""
@@ -190,7 +190,7 @@ def operator_step(OPP, OPS, wp, pH0, pH1, vH0, vH1, phi, phid):
     return fx, fy, nz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _apply_operator(objvel, ma, da, IP, OPP, OPS, wp, qpos, site_xpos, xipos, xfrc, vel6,
                     advance, fresh):
     """ScaraPlant._apply_operator: the grip wrench from H's motion, into xfrc_applied.
