@@ -230,24 +230,31 @@ def observer_step(P, S, F_m_E, R_OE, v_OE_O, w_OE_O):
 
     Writes the estimate to S[SO_FHAT:SO_FHAT+6] (eq. 19).
     """
+    _observer(P, S, F_m_E, R_OE, 0, v_OE_O[0], v_OE_O[1], v_OE_O[2], w_OE_O[0], w_OE_O[1],
+              w_OE_O[2])
+
+
+@njit(cache=True, inline="always")
+def _observer(P, S, F_m_E, A, ao, vE0, vE1, vE2, wE0, wE1, wE2):
+    """observer_step with R_OE at A[ao:ao+9] and the twist as scalars (no array views)."""
     u = S
     uo = SO_U
     # R_OB = R_OE R_EB; R_BO = R_OB^T
-    R_OB = S[SO_R_OB:SO_R_OB + 9]
     for i in range(3):
         for j in range(3):
-            R_OB[3 * i + j] = (R_OE[3 * i] * P[OB_R_EB + j] + R_OE[3 * i + 1] * P[OB_R_EB + 3 + j]
-                               + R_OE[3 * i + 2] * P[OB_R_EB + 6 + j])
+            S[SO_R_OB + 3 * i + j] = (A[ao + 3 * i] * P[OB_R_EB + j]
+                                      + A[ao + 3 * i + 1] * P[OB_R_EB + 3 + j]
+                                      + A[ao + 3 * i + 2] * P[OB_R_EB + 6 + j])
     o = SO_R_OB
     # w_OB_B = R_BO w_OE_O (rigid attachment)
-    wB0, wB1, wB2 = _mtv(S, o, w_OE_O[0], w_OE_O[1], w_OE_O[2])
+    wB0, wB1, wB2 = _mtv(S, o, wE0, wE1, wE2)
     # v_OB_O = v_OE_O + w x p_EB_O (eq. 20 input, then in B)
     pe = OB_P_EB_E
-    p0 = R_OE[0] * P[pe] + R_OE[1] * P[pe + 1] + R_OE[2] * P[pe + 2]
-    p1 = R_OE[3] * P[pe] + R_OE[4] * P[pe + 1] + R_OE[5] * P[pe + 2]
-    p2 = R_OE[6] * P[pe] + R_OE[7] * P[pe + 1] + R_OE[8] * P[pe + 2]
-    c0, c1, c2 = _cross(w_OE_O[0], w_OE_O[1], w_OE_O[2], p0, p1, p2)
-    vB0, vB1, vB2 = _mtv(S, o, c0 + v_OE_O[0], c1 + v_OE_O[1], c2 + v_OE_O[2])
+    p0 = A[ao] * P[pe] + A[ao + 1] * P[pe + 1] + A[ao + 2] * P[pe + 2]
+    p1 = A[ao + 3] * P[pe] + A[ao + 4] * P[pe + 1] + A[ao + 5] * P[pe + 2]
+    p2 = A[ao + 6] * P[pe] + A[ao + 7] * P[pe + 1] + A[ao + 8] * P[pe + 2]
+    c0, c1, c2 = _cross(wE0, wE1, wE2, p0, p1, p2)
+    vB0, vB1, vB2 = _mtv(S, o, c0 + vE0, c1 + vE1, c2 + vE2)
     u[uo + 0], u[uo + 1], u[uo + 2] = vB0, vB1, vB2
     u[uo + 3], u[uo + 4], u[uo + 5] = wB0, wB1, wB2
     # eq. (14): ^B F_Bm = [R_BE f; [^B p_EB x] R_BE f + R_BE n]
@@ -302,7 +309,7 @@ def observer_step(P, S, F_m_E, R_OE, v_OE_O, w_OE_O):
 
 # ---------------------------------------------------------------- virtual model (eqs. 2-10)
 @njit(cache=True, inline="always")
-def _euler_torque(RCG, w0, w1, w2, P, S):
+def _euler_torque(W, ro, w0, w1, w2, P, S):
     """odv.virtual.orientation.euler_torque: eqs. (3)-(6), torque on G in G, and sin dtheta.
 
     The angle errors go to S[SV_EANG:SV_EANG+3]. cos/sin of the angles are read off the
@@ -311,24 +318,24 @@ def _euler_torque(RCG, w0, w1, w2, P, S):
     column of ^S R_G is (cos dphi sin dtheta, sin dphi sin dtheta, cos dtheta)).
     """
     # eq. (3): ZYZ angles of ^S R_G = Ry(pi/2) ^C R_G
-    a02, a12, a22 = RCG[8], RCG[5], -RCG[2]
+    a02, a12, a22 = W[ro + 8], W[ro + 5], -W[ro + 2]
     st = math.hypot(a02, a12)
     dtheta = math.atan2(st, a22)
     if st >= 1e-12:
         dphi = math.atan2(a12, a02)
-        dpsi = math.atan2(RCG[1] * -1.0, RCG[0])
+        dpsi = math.atan2(W[ro + 1] * -1.0, W[ro + 0])
         cf, sf = a02 / st, a12 / st
     else:
         dphi = 0.0
-        dpsi = math.atan2(RCG[3], RCG[6] if a22 > 0.0 else -RCG[6])
+        dpsi = math.atan2(W[ro + 3], W[ro + 6] if a22 > 0.0 else -W[ro + 6])
         cf, sf = 1.0, 0.0
     e0, e1, e2 = dphi, dtheta - HALF_PI, dpsi
     S[SV_EANG], S[SV_EANG + 1], S[SV_EANG + 2] = e0, e1, e2
     ct = a22
     # R_SG = R_SC R_CG: rows (r2, r1, -r0) of R_CG
-    s00, s01, s02 = RCG[6], RCG[7], RCG[8]
-    s10, s11, s12 = RCG[3], RCG[4], RCG[5]
-    s20, s21, s22 = -RCG[0], -RCG[1], -RCG[2]
+    s00, s01, s02 = W[ro + 6], W[ro + 7], W[ro + 8]
+    s10, s11, s12 = W[ro + 3], W[ro + 4], W[ro + 5]
+    s20, s21, s22 = -W[ro + 0], -W[ro + 1], -W[ro + 2]
     wS0 = s00 * w0 + s01 * w1 + s02 * w2
     wS1 = s10 * w0 + s11 * w1 + s12 * w2
     wS2 = s20 * w0 + s21 * w1 + s22 * w2
@@ -358,45 +365,50 @@ def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
     State Y[yo:yo+13] = (p_OG, q_OG wxyz, v_OG_G, w_OG_G); wrench F (6,) at G in G.
     ``scratch`` holds >= 18 floats. Updates S[SV_LAST_SIN] with the smallest sin dtheta.
     """
+    _deriv(P, S, F, 0, Y, yo, out, oo, scratch, 0)
+
+
+@njit(cache=True, inline="always")
+def _deriv(P, S, F, fo, Y, yo, out, oo, W, wo):
+    """vim_deriv with the wrench at F[fo:fo+6] and 18 scratch floats at W[wo:] (no views)."""
     p0, p1, p2 = Y[yo], Y[yo + 1], Y[yo + 2]
     q0, q1, q2, q3 = Y[yo + 3], Y[yo + 4], Y[yo + 5], Y[yo + 6]
     v0, v1, v2 = Y[yo + 7], Y[yo + 8], Y[yo + 9]
     w0, w1, w2 = Y[yo + 10], Y[yo + 11], Y[yo + 12]
-    R = scratch
-    _R_from_q(q0, q1, q2, q3, R, 0)
+    _R_from_q(q0, q1, q2, q3, W, wo)
     pc = VM_P_C
     d0, d1, d2 = p0 - P[pc], p1 - P[pc + 1], p2 - P[pc + 2]  # p_CG_O
-    r0, r1, r2 = _mv(R, 0, v0, v1, v2)  # v_rel_O = R v - v_C (C at rest)
+    r0, r1, r2 = _mv(W, wo, v0, v1, v2)  # v_rel_O = R v - v_C (C at rest)
     if P[VM_AXES_C] != 0.0:  # eq. (7): ^G R_C K_P ^C R_O p_GC
         a0, a1, a2 = _mtv(P, VM_R_C, d0, d1, d2)
         b0, b1, b2 = _mtv(P, VM_R_C, r0, r1, r2)
         k0, k1, k2 = _mv(P, VM_K_P, a0, a1, a2)
         c0, c1, c2 = _mv(P, VM_D_P, b0, b1, b2)
         e0, e1, e2 = _mv(P, VM_R_C, k0 + c0, k1 + c1, k2 + c2)
-        fi0, fi1, fi2 = _mtv(R, 0, e0, e1, e2)
+        fi0, fi1, fi2 = _mtv(W, wo, e0, e1, e2)
     else:  # eq. (2): K_P ^G R_O p_GC + D_P ^G R_O (p_dot_G - p_dot_C)
-        a0, a1, a2 = _mtv(R, 0, d0, d1, d2)
-        b0, b1, b2 = _mtv(R, 0, r0, r1, r2)
+        a0, a1, a2 = _mtv(W, wo, d0, d1, d2)
+        b0, b1, b2 = _mtv(W, wo, r0, r1, r2)
         k0, k1, k2 = _mv(P, VM_K_P, a0, a1, a2)
         c0, c1, c2 = _mv(P, VM_D_P, b0, b1, b2)
         fi0, fi1, fi2 = k0 + c0, k1 + c1, k2 + c2
     g = VM_MG_O
-    gG0, gG1, gG2 = _mtv(R, 0, P[g], P[g + 1], P[g + 2])
+    gG0, gG1, gG2 = _mtv(W, wo, P[g], P[g + 1], P[g + 2])
     m = P[VM_M]
     x0, x1, x2 = _cross(w0, w1, w2, v0, v1, v2)
     # eq. (9): dv/dt = F_G / m_d - w x v (body-frame derivative, eq. 8)
-    out[oo + 7] = ((F[0] - fi0) + gG0) / m - x0
-    out[oo + 8] = ((F[1] - fi1) + gG1) / m - x1
-    out[oo + 9] = ((F[2] - fi2) + gG2) / m - x2
+    out[oo + 7] = ((F[fo] - fi0) + gG0) / m - x0
+    out[oo + 8] = ((F[fo + 1] - fi1) + gG1) / m - x1
+    out[oo + 9] = ((F[fo + 2] - fi2) + gG2) / m - x2
     # eq. (4) / (10): orientation impedance (C at rest: w_rel_G = w)
     if P[VM_EULER] != 0.0:
-        RCG = scratch[9:18]
-        # R_CG = R_C^T R
+        # R_CG = R_C^T R, at W[wo+9:wo+18]
         for i in range(3):
             for j in range(3):
-                RCG[3 * i + j] = (P[VM_R_C + i] * R[j] + P[VM_R_C + 3 + i] * R[3 + j]
-                                  + P[VM_R_C + 6 + i] * R[6 + j])
-        t0, t1, t2, st = _euler_torque(RCG, w0, w1, w2, P, S)
+                W[wo + 9 + 3 * i + j] = (P[VM_R_C + i] * W[wo + j]
+                                         + P[VM_R_C + 3 + i] * W[wo + 3 + j]
+                                         + P[VM_R_C + 6 + i] * W[wo + 6 + j])
+        t0, t1, t2, st = _euler_torque(W, wo + 9, w0, w1, w2, P, S)
         if st < S[SV_LAST_SIN]:
             S[SV_LAST_SIN] = st
     else:
@@ -412,23 +424,24 @@ def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
         e2 *= nr
         e3 *= nr
         # R_GC = R^T R_C
-        RGC = scratch[9:18]
         for i in range(3):
             for j in range(3):
-                RGC[3 * i + j] = (R[i] * P[VM_R_C + j] + R[3 + i] * P[VM_R_C + 3 + j]
-                                  + R[6 + i] * P[VM_R_C + 6 + j])
+                W[wo + 9 + 3 * i + j] = (W[wo + i] * P[VM_R_C + j]
+                                         + W[wo + 3 + i] * P[VM_R_C + 3 + j]
+                                         + W[wo + 6 + i] * P[VM_R_C + 6 + j])
         kq0, kq1, kq2 = _mv(P, VM_K_T, e1, e2, e3)
         cx0, cx1, cx2 = _cross(e1, e2, e3, kq0, kq1, kq2)
         tq0 = -2.0 * (e0 * kq0 - cx0)
         tq1 = -2.0 * (e0 * kq1 - cx1)
         tq2 = -2.0 * (e0 * kq2 - cx2)
-        h0, h1, h2 = _mtv(RGC, 0, w0, w1, w2)
+        h0, h1, h2 = _mtv(W, wo + 9, w0, w1, w2)
         j0, j1, j2 = _mv(P, VM_D_T, h0, h1, h2)
-        l0, l1, l2 = _mv(RGC, 0, j0, j1, j2)
+        l0, l1, l2 = _mv(W, wo + 9, j0, j1, j2)
         t0, t1, t2 = tq0 - l0, tq1 - l1, tq2 - l2
     i0, i1, i2 = _mv(P, VM_I, w0, w1, w2)
     y0, y1, y2 = _cross(w0, w1, w2, i0, i1, i2)
-    n0, n1, n2 = _mv(P, VM_I_INV, (F[3] - y0) + t0, (F[4] - y1) + t1, (F[5] - y2) + t2)
+    n0, n1, n2 = _mv(P, VM_I_INV, (F[fo + 3] - y0) + t0, (F[fo + 4] - y1) + t1,
+                          (F[fo + 5] - y2) + t2)
     out[oo + 10], out[oo + 11], out[oo + 12] = n0, n1, n2
     # eq. (8) kinematics: ^O p_dot_G = ^O R_G ^G p_dot_G ; q_dot = q (x) (0, w) / 2
     out[oo], out[oo + 1], out[oo + 2] = r0, r1, r2
@@ -442,22 +455,28 @@ def vim_deriv(P, S, F, Y, yo, out, oo, scratch):
 def vim_step(P, S, F, scratch):
     """VirtualModel.step: RK4 with the wrench at G in G held, ``substeps`` steps per dt;
     then R_OG and the accelerations at the new state (what point_state reads)."""
+    _vim_step(P, S, F, 0, scratch, 0)
+
+
+@njit(cache=True, inline="always")
+def _vim_step(P, S, F, fo, W, wo):
+    """vim_step with the wrench at F[fo:fo+6] and scratch at W[wo:wo+18]."""
     h = P[VM_H]
     y = SV_Y
     k = SV_K
     yt = SV_YT
     S[SV_LAST_SIN] = 1.0
     for _ in range(int(P[VM_SUBSTEPS])):
-        vim_deriv(P, S, F, S, y, S, k, scratch)
+        _deriv(P, S, F, fo, S, y, S, k, W, wo)
         for i in range(13):
             S[yt + i] = S[k + i] * (0.5 * h) + S[y + i]
-        vim_deriv(P, S, F, S, yt, S, k + 13, scratch)
+        _deriv(P, S, F, fo, S, yt, S, k + 13, W, wo)
         for i in range(13):
             S[yt + i] = S[k + 13 + i] * (0.5 * h) + S[y + i]
-        vim_deriv(P, S, F, S, yt, S, k + 26, scratch)
+        _deriv(P, S, F, fo, S, yt, S, k + 26, W, wo)
         for i in range(13):
             S[yt + i] = S[k + 26 + i] * h + S[y + i]
-        vim_deriv(P, S, F, S, yt, S, k + 39, scratch)
+        _deriv(P, S, F, fo, S, yt, S, k + 39, W, wo)
         for i in range(13):  # y += h/6 (k1 + 2 k2 + 2 k3 + k4)
             S[y + i] += (((S[k + i] + (S[k + 13 + i] + S[k + 26 + i]) * 2.0) + S[k + 39 + i])
                          * (h / 6.0))
@@ -478,7 +497,7 @@ def vim_step(P, S, F, scratch):
         S[SV_SING_COUNT] += 1.0
     # accelerations at the end of the step (VirtualModel._accel, which the cycle's
     # point_state call evaluates right after the step, also updating sin_dtheta_min)
-    vim_deriv(P, S, F, S, y, S, yt, scratch)
+    _deriv(P, S, F, fo, S, y, S, yt, W, wo)
     for i in range(3):
         S[SV_ACC + i] = S[yt + 7 + i]
         S[SV_ACC + 3 + i] = S[yt + 10 + i]
@@ -555,6 +574,11 @@ def _finite3(x):
     return math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])
 
 
+@njit(cache=True, inline="always")
+def _finite3o(x, o):
+    return math.isfinite(x[o]) and math.isfinite(x[o + 1]) and math.isfinite(x[o + 2])
+
+
 @njit(cache=True)
 def _solve_rates(P, q_0, q_1, q_2, x0, x1, x2, lam):
     """ScaraModel.solve_rates: qd with J_E(q) qd = xd, exact or damped least squares."""
@@ -618,17 +642,19 @@ def controller_step(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat):
     u1 = q[0]
     u2 = u1 + q[1]
     u3 = u2 + q[2]
-    _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, math.sin(u1), math.sin(u2),
-                math.sin(u3), math.cos(u1), math.cos(u2), math.cos(u3))
+    _controller(P, S, q, qd, x_ref, 0, xd_ref, 0, xdd_ref, 0, F_hat, 0, math.sin(u1),
+                math.sin(u2), math.sin(u3), math.cos(u1), math.cos(u2), math.cos(u3))
 
 
 @njit(cache=True, inline="always")
-def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, cu2, cu3):
-    """controller_step with sin/cos of the measured absolute angles q1, q1 + q2,
+def _controller(P, S, q, qd, X, xo, XD, xdo, XDD, xddo, FH, fo, su1, su2, su3, cu1, cu2,
+                cu3):
+    """controller_step with x_ref, xd_ref, xdd_ref, F_hat at X[xo:], XD[xdo:], XDD[xddo:],
+    FH[fo:] (no array views) and sin/cos of the measured absolute angles q1, q1 + q2,
     q1 + q2 + q3 given (cycle_step has them from the kinematics of E)."""
     S[ST_STEPS] += 1.0
-    if not (_finite3(q) and _finite3(qd) and _finite3(x_ref) and _finite3(xd_ref)
-            and _finite3(xdd_ref)):
+    if not (_finite3(q) and _finite3(qd) and _finite3o(X, xo) and _finite3o(XD, xdo)
+            and _finite3o(XDD, xddo)):
         S[ST_NONFINITE_COUNT] += 1.0
         _fallback(P, S, qd)
         return
@@ -638,7 +664,7 @@ def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, 
     qr = ST_Q_REF
     n0 = S[qr] if have else q[0]
     n2 = S[qr + 2] if have else q[2]
-    x, y, phi = x_ref[0], x_ref[1], x_ref[2]
+    x, y, phi = X[xo], X[xo + 1], X[xo + 2]
     wx = x - l3 * math.cos(phi)
     wy = y - l3 * math.sin(phi)
     D = (wx * wx + wy * wy - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
@@ -674,8 +700,8 @@ def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, 
     t3 = t2 + q3
     st1, st2, st3 = math.sin(t1), math.sin(t2), math.sin(t3)
     ct1, ct2, ct3 = math.cos(t1), math.cos(t2), math.cos(t3)
-    qd0, qd1, qd2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, xd_ref[0], xd_ref[1],
-                                    xd_ref[2], lam)
+    qd0, qd1, qd2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, XD[xdo], XD[xdo + 1],
+                                    XD[xdo + 2], lam)
     S[ST_QD_REF], S[ST_QD_REF + 1], S[ST_QD_REF + 2] = qd0, qd1, qd2
     # J_dot qd at q_ref (ScaraModel.jdot_qd)
     w1 = qd0
@@ -684,8 +710,8 @@ def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, 
     a1, a2, a3 = l1 * w1 * w1, l2 * w2 * w2, l3 * w3 * w3
     j0 = -(a1 * ct1 + a2 * ct2 + a3 * ct3)
     j1 = -(a1 * st1 + a2 * st2 + a3 * st3)
-    qa0, qa1, qa2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, xdd_ref[0] - j0,
-                                    xdd_ref[1] - j1, xdd_ref[2] - 0.0, lam)
+    qa0, qa1, qa2 = _solve_rates_sc(P, st1, st2, st3, ct1, ct2, ct3, XDD[xddo] - j0,
+                                    XDD[xddo + 1] - j1, XDD[xddo + 2] - 0.0, lam)
     S[ST_QDD_REF], S[ST_QDD_REF + 1], S[ST_QDD_REF + 2] = qa0, qa1, qa2
     # 3. computed torque with the nominal model: M(q) (ScaraModel.mass_matrix)
     a01, b01 = P[CT_AB], P[CT_AB + 1]
@@ -741,11 +767,11 @@ def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, 
     # 4. handling-force compensation: J_E(q)^T (f_x, f_y, n_z)
     hfc = P[CT_HFC] != 0.0
     th = ST_TAU_H
-    if _finite3(F_hat) and math.isfinite(F_hat[3]) and math.isfinite(F_hat[4]) \
-            and math.isfinite(F_hat[5]):
+    if _finite3o(FH, fo) and math.isfinite(FH[fo + 3]) and math.isfinite(FH[fo + 4]) \
+            and math.isfinite(FH[fo + 5]):
         z1, z2, z3 = l1 * su1, l2 * su2, l3 * su3
         y1, y2, y3 = l1 * cu1, l2 * cu2, l3 * cu3
-        fx, fy, nz = F_hat[0], F_hat[1], F_hat[5]
+        fx, fy, nz = FH[fo], FH[fo + 1], FH[fo + 5]
         S[th] = -(z1 + z2 + z3) * fx + (y1 + y2 + y3) * fy + nz
         S[th + 1] = -(z2 + z3) * fx + (y2 + y3) * fy + nz
         S[th + 2] = -z3 * fx + y3 * fy + nz
@@ -814,7 +840,7 @@ def _controller(P, S, q, qd, x_ref, xd_ref, xdd_ref, F_hat, su1, su2, su3, cu1, 
 def cycle_step(P, S, q, qd, F_m_E):
     """odv.cycle.ControlCycle.step: kinematics -> observer (eqs. 19, 27, 26) -> VIM (eqs. 2-10)
     -> reference of E -> controller. The torque is left in S[SC_TAU:SC_TAU+3]."""
-    scratch = S[SC_SCRATCH:SC_SCRATCH + 64]
+    W = SC_SCRATCH  # scratch in S: R_OE at W, FG at W + 15, VIM at W + 21, R_OB at W + 45
     l1, l2, l3 = P[CT_L], P[CT_L + 1], P[CT_L + 2]
     # E's pose and twist from the joint measurements (ScaraModel.fk_E, jacobian_E)
     t1 = q[0]
@@ -829,28 +855,23 @@ def cycle_step(P, S, q, qd, F_m_E):
     v1 = (c1 + c2 + c3) * qd[0] + (c2 + c3) * qd[1] + c3 * qd[2]
     wz = 1.0 * qd[0] + 1.0 * qd[1] + 1.0 * qd[2]
     # R_OE = rot_z(phi_E); twist of E in O
-    R_OE = scratch[0:9]
     cz, sz = cs3, sn3  # cos, sin of phi_E
-    R_OE[0], R_OE[1], R_OE[2] = cz, -sz, 0.0
-    R_OE[3], R_OE[4], R_OE[5] = sz, cz, 0.0
-    R_OE[6], R_OE[7], R_OE[8] = 0.0, 0.0, 1.0
-    vE = scratch[9:12]
-    wE = scratch[12:15]
-    vE[0], vE[1], vE[2] = v0, v1, 0.0
-    wE[0], wE[1], wE[2] = 0.0, 0.0, wz
+    S[W], S[W + 1], S[W + 2] = cz, -sz, 0.0
+    S[W + 3], S[W + 4], S[W + 5] = sz, cz, 0.0
+    S[W + 6], S[W + 7], S[W + 8] = 0.0, 0.0, 1.0
     # observer (eq. 19), planar components (eq. 27)
-    observer_step(P, S, F_m_E, R_OE, vE, wE)
+    _observer(P, S, F_m_E, S, W, v0, v1, 0.0, 0.0, 0.0, wz)
     Fb = SC_F_BA_B_HAT
     for i in range(6):
         S[Fb + i] = S[SO_FHAT + i] * P[CY_MASK + i]
     # moved to G (eq. 26): shift_wrench(F, R_GB, p_GB_G)
-    FG = scratch[15:21]
     f0, f1, f2 = _mv(P, CY_R_GB, S[Fb], S[Fb + 1], S[Fb + 2])
     n0, n1, n2 = _mv(P, CY_R_GB, S[Fb + 3], S[Fb + 4], S[Fb + 5])
     p = CY_P_GB_G
     x0, x1, x2 = _cross(P[p], P[p + 1], P[p + 2], f0, f1, f2)
-    FG[0], FG[1], FG[2], FG[3], FG[4], FG[5] = f0, f1, f2, n0 + x0, n1 + x1, n2 + x2
-    vim_step(P, S, FG, scratch[21:45])
+    g = W + 15
+    S[g], S[g + 1], S[g + 2], S[g + 3], S[g + 4], S[g + 5] = f0, f1, f2, n0 + x0, n1 + x1, n2 + x2
+    _vim_step(P, S, S, g, S, W + 21)
     # E's reference: the point E fixed in the virtual object (VirtualModel.point_state)
     y = SV_Y
     R = SV_R
@@ -880,16 +901,15 @@ def cycle_step(P, S, q, qd, F_m_E):
     S[xd], S[xd + 1], S[xd + 2] = vX0, vX1, wX2
     S[xdd], S[xdd + 1], S[xdd + 2] = aX0, aX1, dwX2
     # handling-force compensation input: the masked estimate at E, in O
-    R_OB = scratch[45:54]
-    _mm(R_OE, 0, P, CY_R_EB, R_OB, 0)
-    pe0, pe1, pe2 = _mv(R_OE, 0, P[CY_P_EB_E], P[CY_P_EB_E + 1], P[CY_P_EB_E + 2])
-    fo0, fo1, fo2 = _mv(R_OB, 0, S[Fb], S[Fb + 1], S[Fb + 2])
-    no0, no1, no2 = _mv(R_OB, 0, S[Fb + 3], S[Fb + 4], S[Fb + 5])
+    rb = W + 45
+    _mm(S, W, P, CY_R_EB, S, rb)
+    pe0, pe1, pe2 = _mv(S, W, P[CY_P_EB_E], P[CY_P_EB_E + 1], P[CY_P_EB_E + 2])
+    fo0, fo1, fo2 = _mv(S, rb, S[Fb], S[Fb + 1], S[Fb + 2])
+    no0, no1, no2 = _mv(S, rb, S[Fb + 3], S[Fb + 4], S[Fb + 5])
     k0, k1, k2 = _cross(pe0, pe1, pe2, fo0, fo1, fo2)
     Fa = SC_F_A_E_O_HAT
     S[Fa], S[Fa + 1], S[Fa + 2] = fo0, fo1, fo2
     S[Fa + 3], S[Fa + 4], S[Fa + 5] = no0 + k0, no1 + k1, no2 + k2
-    _controller(P, S, q, qd, S[x:x + 3], S[xd:xd + 3], S[xdd:xdd + 3], S[Fa:Fa + 6], sn1, sn2,
-                sn3, cs1, cs2, cs3)
+    _controller(P, S, q, qd, S, x, S, xd, S, xdd, S, Fa, sn1, sn2, sn3, cs1, cs2, cs3)
     for i in range(3):
         S[SC_TAU + i] = S[ST_TAU + i]

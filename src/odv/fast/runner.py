@@ -221,7 +221,7 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
              cols, k0, k1, rec):
     """Control periods k0..k1-1 of the closed loop; returns (k_done, reason code).
 
-    ``rec`` (rows = physics steps, or 0 rows): if given, row k * substeps + s receives the
+    ``rec`` (one line per physics step, or none): if given, line k * substeps + s receives the
     ctrl (3) and the object's xfrc_applied (6) that physics step s of period k used."""
     vel6 = np.zeros(6)
     Ft = np.zeros(6)
@@ -232,6 +232,7 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
     m = np.zeros(6)
     RB = np.zeros(9)
     Fm = SE[SE_OUT:SE_OUT + 6]
+    sxm = site_xmat.reshape(-1)  # row-major 3x3 of site i at 9 i
     nbuf = buf.shape[0]
     h = FP[F_H]
     dt = FP[F_DT]
@@ -317,62 +318,60 @@ def run_loop(step1, step2, fwdskip, objvel, ma, da, qpos, qvel, ctrl, site_xpos,
         for i in range(3):
             SE[SE_TAU + i] = S[K.SC_TAU + i]
         # --- log (ground truth beside every estimate)
-        row = log[k]
-        row[cols[0]] = SE[SE_TIME]
+        log[k, cols[0]] = SE[SE_TIME]
         for i in range(3):
-            row[cols[1] + i] = qt[i]
-            row[cols[2] + i] = qdt[i]
-            row[cols[3] + i] = qm[i]
-            row[cols[4] + i] = S[K.SC_TAU + i]
+            log[k, cols[1] + i] = qt[i]
+            log[k, cols[2] + i] = qdt[i]
+            log[k, cols[3] + i] = qm[i]
+            log[k, cols[4] + i] = S[K.SC_TAU + i]
         iE, iB, iH = IP[I_IE], IP[I_IB], IP[I_IH]
         xE0, xE1 = site_xpos[iE, 0], site_xpos[iE, 1]
-        row[cols[5]] = xE0
-        row[cols[6]] = xE1
+        log[k, cols[5]] = xE0
+        log[k, cols[6]] = xE1
         phiE = math.atan2(site_xmat[iE, 3], site_xmat[iE, 0])
-        row[cols[7]] = K._unwrap(phiE, log[k - 1, cols[7]]) if k else phiE
+        log[k, cols[7]] = K._unwrap(phiE, log[k - 1, cols[7]]) if k else phiE
         for i in range(3):
-            row[cols[8] + i] = S[K.SC_X_REF + i]
+            log[k, cols[8] + i] = S[K.SC_X_REF + i]
         for i in range(6):
-            row[cols[9] + i] = Fm[i]
-            row[cols[10] + i] = S[K.SC_F_BA_B_HAT + i]
+            log[k, cols[9] + i] = Fm[i]
+            log[k, cols[10] + i] = S[K.SC_F_BA_B_HAT + i]
         # true operator wrench moved to B, in B: shift_wrench(F_a_O, R_BO, R_BO (p_OH - p_OB))
-        K._mm(site_xmat[iE], 0, FP, F_R_EB, RB, 0)  # R_OB = R_OE R_EB
-        Fa = OPS[OS_F:OS_F + 6]
-        f0, f1, f2 = K._mtv(RB, 0, Fa[0], Fa[1], Fa[2])
-        n0, n1, n2 = K._mtv(RB, 0, Fa[3], Fa[4], Fa[5])
+        K._mm(sxm, 9 * iE, FP, F_R_EB, RB, 0)  # R_OB = R_OE R_EB
+        f0, f1, f2 = K._mtv(RB, 0, OPS[OS_F], OPS[OS_F + 1], OPS[OS_F + 2])
+        n0, n1, n2 = K._mtv(RB, 0, OPS[OS_F + 3], OPS[OS_F + 4], OPS[OS_F + 5])
         d0, d1, d2 = K._mtv(RB, 0, site_xpos[iH, 0] - site_xpos[iB, 0],
                             site_xpos[iH, 1] - site_xpos[iB, 1],
                             site_xpos[iH, 2] - site_xpos[iB, 2])
         c0, c1, c2 = K._cross(d0, d1, d2, f0, f1, f2)
         o = cols[11]
-        row[o], row[o + 1], row[o + 2] = f0, f1, f2
-        row[o + 3], row[o + 4], row[o + 5] = n0 + c0, n1 + c1, n2 + c2
+        log[k, o], log[k, o + 1], log[k, o + 2] = f0, f1, f2
+        log[k, o + 3], log[k, o + 4], log[k, o + 5] = n0 + c0, n1 + c1, n2 + c2
         y = K.SO_Y
         for i in range(6):
-            row[cols[12] + i] = S[y + 12 + i]
+            log[k, cols[12] + i] = S[y + 12 + i]
         for i in range(3):
-            row[cols[13] + i] = S[y + i]
-            row[cols[14] + i] = S[y + 3 + i]
-        row[cols[15]] = S[K.SO_U + 1]
-        row[cols[16]] = S[K.SO_U + 2]
-        row[cols[17]] = S[K.SO_U + 3]
+            log[k, cols[13] + i] = S[y + i]
+            log[k, cols[14] + i] = S[y + 3 + i]
+        log[k, cols[15]] = S[K.SO_U + 1]
+        log[k, cols[16]] = S[K.SO_U + 2]
+        log[k, cols[17]] = S[K.SO_U + 3]
         # eq. (25), corrected: the estimate moved from B to H (R_BH = I)
         Fb = K.SC_F_BA_B_HAT
         g0, g1, g2 = S[Fb], S[Fb + 1], S[Fb + 2]
         c0, c1, c2 = K._cross(-FP[F_P_BH_B], -FP[F_P_BH_B + 1], -FP[F_P_BH_B + 2], g0, g1, g2)
         o = cols[18]
-        row[o], row[o + 1], row[o + 2] = g0, g1, g2
-        row[o + 3], row[o + 4], row[o + 5] = S[Fb + 3] + c0, S[Fb + 4] + c1, S[Fb + 5] + c2
-        f0, f1, f2 = K._mtv(site_xmat[iH], 0, Fa[0], Fa[1], Fa[2])
-        n0, n1, n2 = K._mtv(site_xmat[iH], 0, Fa[3], Fa[4], Fa[5])
+        log[k, o], log[k, o + 1], log[k, o + 2] = g0, g1, g2
+        log[k, o + 3], log[k, o + 4], log[k, o + 5] = S[Fb + 3] + c0, S[Fb + 4] + c1, S[Fb + 5] + c2
+        f0, f1, f2 = K._mtv(sxm, 9 * iH, OPS[OS_F], OPS[OS_F + 1], OPS[OS_F + 2])
+        n0, n1, n2 = K._mtv(sxm, 9 * iH, OPS[OS_F + 3], OPS[OS_F + 4], OPS[OS_F + 5])
         o = cols[19]
-        row[o], row[o + 1], row[o + 2] = f0, f1, f2
-        row[o + 3], row[o + 4], row[o + 5] = n0, n1, n2
-        row[cols[20]] = site_xpos[iH, 0]
-        row[cols[21]] = site_xpos[iH, 1]
-        row[cols[22]] = S[K.SV_Y]
-        row[cols[23]] = S[K.SV_Y + 1]
-        row[cols[24]] = K.vim_energy_after_step(P, S)
+        log[k, o], log[k, o + 1], log[k, o + 2] = f0, f1, f2
+        log[k, o + 3], log[k, o + 4], log[k, o + 5] = n0, n1, n2
+        log[k, cols[20]] = site_xpos[iH, 0]
+        log[k, cols[21]] = site_xpos[iH, 1]
+        log[k, cols[22]] = S[K.SV_Y]
+        log[k, cols[23]] = S[K.SV_Y + 1]
+        log[k, cols[24]] = K.vim_energy_after_step(P, S)
         # --- divergence: reported as a result, never raised
         finite = True
         for i in range(qpos.shape[0]):
