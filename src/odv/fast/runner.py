@@ -8,13 +8,24 @@ that :class:`odv.sim.plant.ScaraPlant` builds. It returns the same :class:`RunRe
 same :class:`RunLog` columns, and replicates the reference's arithmetic and noise draws, so
 both runs agree to rounding (tests/test_fast_runner.py).
 
-Two evaluation shortcuts, both exact (same MuJoCo computations, not a different model):
+Three evaluation shortcuts, all exact (same MuJoCo computations, not a different model):
 
 * the reference ends a control period with ``mj_step1``, the operator wrench, ``mj_forward``;
   here ``mj_forward`` is ``mj_forwardSkip(mjSTAGE_VEL)``: the position and velocity stages
   were just computed by ``mj_step1`` from the same ``qpos``/``qvel``;
 * the first ``mj_step1`` of the next period is skipped: nothing it computes has changed since
-  (``qpos``, ``qvel`` unchanged; ``ctrl`` enters only the acceleration stage).
+  (``qpos``, ``qvel`` unchanged; ``ctrl`` enters only the acceleration stage);
+* for the same reason H's velocity (``mj_objectVelocity``) at the first substep is the one
+  the end of the previous period evaluated.
+
+What cannot be skipped: the end-of-period ``mj_forwardSkip`` is a second acceleration-stage
+evaluation (actuation, smooth dynamics, constraint solve, sensors) at the same state: the
+F/T reading must be taken under the torque of the period just ended, the next integration
+step uses the new one (docs/performance.md has the profile).
+
+A plant built for a (physics_dt, integrator, real object) is kept and reused by later runs
+(``ScaraPlant.reset`` = ``mj_resetData`` + q0 + ``mj_forward``: the same start as a new
+plant), and the cycle's reset is memoised per parameters and inputs (odv.fast.cycle).
 
 The noise of the F/T sensor is drawn beforehand from the same seeded generator, in the same
 order (``standard_normal`` of 6 per sample), as ``odv.sim.sensors.ForceTorqueSensor``.
