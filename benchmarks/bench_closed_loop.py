@@ -136,13 +136,13 @@ def main(argv: list[str] | None = None) -> dict:
         "replay_max_abs_q_error_rad": replay_err,
         "bare_rest_s": _stats(rest), "bare_same_motion_s": _stats(motion),
         "fast_total_s": _stats(tf), "fast_loop_s": _stats(tl), "fast_setup_s": _stats(setups),
-        "fast_first_call_s": t_first, "reference_s": t_ref,
+        "fast_first_call_s": t_first, "reference_s": None if args.no_reference else t_ref,
         "ratio_total_vs_bare_rest": r_rest, "ratio_total_vs_bare_same_motion": r_motion,
         "ratio_loop_vs_bare_rest": r_loop,
         "ratio_bare_same_motion_vs_rest": _stats(motion / rest),
         "real_time_factor_fast": rp.duration / float(np.median(tf)),
-        "real_time_factor_reference": rp.duration / t_ref,
-        "speedup_vs_reference": t_ref / float(np.median(tf)),
+        "real_time_factor_reference": None if args.no_reference else rp.duration / t_ref,
+        "speedup_vs_reference": None if args.no_reference else t_ref / float(np.median(tf)),
         "fast_diverged": res.diverged, "target_ratio": 1.5,
         "target_met": r_rest["median"] <= 1.5,
     }
@@ -167,9 +167,10 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"fast / bare same motion: {r_motion['median']:.2f} [{r_motion['min']:.2f}-"
           f"{r_motion['max']:.2f}]; replay reproduces the closed loop's joints to "
           f"{replay_err:.1e} rad")
+    speedup = "" if args.no_reference else \
+        f"; speed-up vs reference {out['speedup_vs_reference']:.0f}x"
     print(f"first call in a process: {t_first:.3f} s; target 1.5x bare (paired median): "
-          f"{'met' if out['target_met'] else 'NOT met'}; speed-up vs reference "
-          f"{out['speedup_vs_reference']:.0f}x")
+          f"{'met' if out['target_met'] else 'NOT met'}{speedup}")
     path = Path("results/bench/closed_loop.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")
