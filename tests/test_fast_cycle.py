@@ -120,6 +120,7 @@ def test_variants_match_reference(virtual, observer, controller, planar):
     assert fast.controller.status().steps == ref.controller.status().steps == 600
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # NaN inputs
 def test_singular_saturated_and_nonfinite_paths():
     """Near q2 = 0 (damped least squares), large errors (saturation), NaN inputs (guard)."""
     rng = np.random.default_rng(2)
