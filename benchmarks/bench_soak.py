@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import resource
 import sys
 import time
@@ -32,8 +33,8 @@ def random_waypoints(minutes: float, seed: int = 1) -> tuple:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser()
-    direct = Path(sys.argv[0]).name == "bench_soak.py"  # make bench (run_all.py): 2 min
-    ap.add_argument("--minutes", type=float, default=60.0 if direct else 2.0,
+    suite = os.environ.get("ODV_BENCH_SUITE") == "1"  # make bench (run_all.py): 2 min
+    ap.add_argument("--minutes", type=float, default=2.0 if suite else 60.0,
                     help="simulated minutes (60 when run directly, 2 from run_all.py)")
     args = ap.parse_args(argv)
     from odv.experiments.runner import run_scenario
