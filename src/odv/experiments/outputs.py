@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from odv.config import write_atomic
@@ -11,7 +12,19 @@ from odv.experiments.runner import IdealResult, RunResult
 
 
 def to_json(data: object) -> str:
-    return json.dumps(data, indent=2, allow_nan=True) + "\n"
+    """Strict JSON: a value that is not finite (e.g. a normalised error whose reference is
+    zero) is written as null."""
+    return json.dumps(_finite_or_null(data), indent=2, allow_nan=False) + "\n"
+
+
+def _finite_or_null(x: object) -> object:
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite_or_null(v) for v in x]
+    return x
 
 
 def write_run(
