@@ -80,7 +80,10 @@ def mujoco_function(name: str, *argtypes):
     lib = ctypes.CDLL(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
     vp = ctypes.c_void_p
     argtypes = argtypes or (vp, vp)
-    return ctypes.CFUNCTYPE(None, *argtypes)(ctypes.cast(getattr(lib, name), vp).value)
+    address = ctypes.cast(getattr(lib, name), vp).value
+    if address is None:
+        raise RuntimeError(f"libmujoco has no function {name}")
+    return ctypes.CFUNCTYPE(None, *argtypes)(address)
 
 
 def mujoco_functions() -> tuple:
