@@ -47,7 +47,6 @@ class RunParams:
     planar_mask: str = "paper"
     max_joint_speed: float = 20.0  # rad/s
     max_tracking_error: float = 0.15  # m
-    ideal_reference: bool = True
     log_every: int = 1
 
     def __post_init__(self) -> None:
@@ -69,8 +68,6 @@ class RunParams:
         s(self, "max_tracking_error",
           val.positive("max_tracking_error", self.max_tracking_error, "m"))
         s(self, "log_every", val.integer("log_every", self.log_every, 1))
-        if not isinstance(self.ideal_reference, bool):
-            raise ParameterError("ideal_reference", "must be true or false", self.ideal_reference)
 
     @property
     def substeps(self) -> int:
