@@ -113,3 +113,16 @@ def test_simulate_rejects_bad_input_with_one_line_and_exit_2(args, message, caps
     assert code == 2
     assert message in err and err.startswith("error: ") and "\n" not in err
     assert not (tmp_path / "x").exists()
+
+
+def test_supervised_run_reports_an_injected_fault_in_the_metrics():
+    from odv.safety.faults import Fault
+
+    sc = load_scenario("E2", ["run.duration=3.0", "supervisor.enabled=true"])
+    res = run_scenario(sc, faults=(Fault("nan_burst", 0.5, 0.04),))
+    m = compute_metrics(res)
+    assert m["supervisor"]["fault_counts"]["ft_nonfinite"] >= 1
+    assert m["supervisor"]["events"][0]["cause"].startswith("ft_nonfinite")
+    assert m["supervisor"]["final_mode"] == "normal"  # recovered after the burst
+    assert np.all(np.isfinite(res.log.group("tau1", 3)))
+    assert sum(res.warnings.values()) == 0

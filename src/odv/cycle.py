@@ -27,6 +27,7 @@ from odv.virtual.params import VirtualObjectParams
 
 #: eq. (27): a planar robot renders only ^B f_y, ^B f_z and ^B n_x.
 PAPER_MASK = np.array([0.0, 1.0, 1.0, 1.0, 0.0, 0.0])
+PAPER_MASK.setflags(write=False)
 
 
 def heading(R_OX: np.ndarray) -> float:
@@ -82,7 +83,7 @@ class ControlCycle:
         self.kin = ScaraModel(controller.robot)
         self.observer = HandlingWrenchObserver(observer, dt)
         self.controller = ModelFollowingController(controller, dt)
-        self.mask = PAPER_MASK if planar_mask else np.ones(6)
+        self.mask = PAPER_MASK.copy() if planar_mask else np.ones(6)
         self.vim: VirtualModel | None = None
         self._R_GB = self.geometry.R_EG.T @ self.geometry.R_EB
         self._R_GE = self.geometry.R_EG.T

@@ -10,9 +10,12 @@
   on the ideal virtual object (no robot, true wrench): RMS of the difference of H's path (m)
   and heading (rad), and the same normalised by the ideal motion's RMS excursion.
 * ``stability``, ``torque``: diverged or not (when, why), peak |tau| per joint, warnings.
+* ``supervisor`` (supervised runs only): final mode, periods with each fault, the events.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from scipy.signal import lfilter, lfilter_zi
@@ -92,6 +95,12 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
         "controller_counters": result.controller_counters,
         "vim_singular_steps": result.vim_singular_steps,
     }
+    if result.final_mode != "unsupervised":
+        out["supervisor"] = {
+            "final_mode": result.final_mode,
+            "fault_counts": dict(result.supervisor_counts),
+            "events": [dataclasses.asdict(e) for e in result.supervisor_events],
+        }
     out["torque"] = {
         "peak_abs_Nm": [float(x) for x in np.abs(tau).max(axis=0)] if log.n else [],
     }

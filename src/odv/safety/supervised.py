@@ -107,6 +107,8 @@ class SupervisedControlCycle:
         self._V0 = np.zeros(6)
         self._V1 = np.zeros(6)
         self._pending = 0
+        self._mask0 = np.array(cycle.mask)  # the cycle's planar mask (eq. 27), faded on recovery
+        self._fade = 1.0
         self._t = 0.0
         self.work = 0.0
         self.E0 = 0.0
@@ -150,6 +152,9 @@ class SupervisedControlCycle:
             assert vim is not None
             self._V0[:3] = vim.v_OG_G
             self._V0[3:] = vim.w_OG_G
+            if self._fade < 1.0:  # after a recovery: fade the estimate in (no jolt)
+                self._fade = min(1.0, self._fade + cyc.dt / sup.params.recovery_ramp)
+                np.multiply(self._mask0, self._fade, out=cyc.mask)
             cyc.step(q, qd, F)  # -> _control() between the VIM and the controller
         else:
             if sup.mode == NORMAL:
@@ -214,7 +219,7 @@ class SupervisedControlCycle:
             v = np.array([self._xdE[0], self._xdE[1], 0.0])
             w = np.array([0.0, 0.0, self._xdE[2]])
             F_hat = cyc.observer.step(F, R_OE, v, w)
-            f = F_hat * cyc.mask
+            f = F_hat * self._mask0
             if math.sqrt(float(f[:3] @ f[:3])) > sup.params.max_operator_force or \
                     math.sqrt(float(f[3:] @ f[3:])) > sup.params.max_operator_torque:
                 mask |= BIT["operator_wrench"]
@@ -256,8 +261,11 @@ class SupervisedControlCycle:
             vim.set_compliance_centre(R_OG, p_OG)
         else:
             vim.set_compliance_centre(R_OC, p_OC)
-        cyc.observer.reset(R_OE, v_OE_O, w_O, F)
+        # the observer is not reset: it has kept stepping on the (clear) readings during the
+        # stop, so its filters are current; the estimate is faded in instead (see step)
         cyc._phi_prev = xE[2]
+        self._fade = 0.0
+        cyc.mask = np.zeros_like(self._mask0)
         self._baseline()
 
     # ------------------------------------------------------------------ parameters

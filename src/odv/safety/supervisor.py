@@ -24,10 +24,12 @@ good value (or from the measured state when the reference is off by more than
 ``max_tracking_error``) to rest within ``stop_accel`` / ``stop_angular_accel`` and is then held
 (the controller's critically damped error dynamics hold it, handling-force compensation off).
 The VIM is frozen. When every condition has been clear for ``recovery_time`` s with the
-reference at rest, the observer is re-initialised at the measured state and reading, the VIM is
-re-synchronised to the real object's pose and twist (and, with ``recentre_on_recovery``, its
-compliance centre C moved to that pose so that no spring force appears), and normal operation
-resumes. More than ``max_recoveries`` recoveries within ``recovery_window`` s latch the stop.
+reference at rest, the VIM is re-synchronised to the real object's pose and twist (and, with
+``recentre_on_recovery``, its compliance centre C moved to that pose so that no spring force
+appears), and normal operation
+resumes with the estimated operator wrench faded in over ``recovery_ramp`` s (the observer
+is not reset: it keeps stepping on the clear readings during the stop). More than
+``max_recoveries`` recoveries within ``recovery_window`` s latch the stop.
 Every transition is logged with time, cause and value in :attr:`Supervisor.events`.
 """
 
@@ -95,8 +97,10 @@ class SupervisorParams:
         joint damping of the damped stop (used when the robot cannot follow: joint_torque,
         tracking). energy_margin: allowed growth of the
         VIM's passivity residual [J]. stop_accel [m/s^2], stop_angular_accel [rad/s^2]: the
-        safe stop's deceleration of E. recovery_time [s]. recentre_on_recovery: move C to the
-        re-synchronised pose. max_recoveries within recovery_window [s] before latching.
+        safe stop's deceleration of E. recovery_time [s]. recovery_ramp [s]: after a recovery the
+        estimated operator wrench is faded into the VIM linearly over this time (the operator
+        may still be pushing: a step would jolt the restarted VIM). recentre_on_recovery: move
+        C to the re-synchronised pose. max_recoveries within recovery_window [s] before latching.
     """
 
     enabled: bool = True
@@ -118,6 +122,7 @@ class SupervisorParams:
     stop_accel: float = 2.0
     stop_angular_accel: float = 10.0
     recovery_time: float = 0.2
+    recovery_ramp: float = 0.5
     recentre_on_recovery: bool = True
     max_recoveries: int = 5
     recovery_window: float = 10.0
@@ -141,7 +146,7 @@ class SupervisorParams:
             ("max_sample_age", "s"), ("max_operator_force", "N"), ("max_operator_torque", "N m"),
             ("max_point_speed", "m/s"), ("max_point_accel", "m/s^2"),
             ("max_tracking_error", "m"), ("energy_margin", "J"), ("stop_accel", "m/s^2"),
-            ("stop_angular_accel", "rad/s^2"), ("recovery_time", "s"),
+            ("stop_angular_accel", "rad/s^2"), ("recovery_time", "s"), ("recovery_ramp", "s"),
             ("recovery_window", "s"),
         ):
             s(self, name, val.positive(name, getattr(self, name), unit))
