@@ -27,7 +27,7 @@ def test_min_jerk_profile_matches_its_polynomial_derivatives(tau):
         assert ds == pytest.approx((sp - sm) / (2 * h), abs=1e-6)
         dsp, dsm = min_jerk(tau + h)[1], min_jerk(tau - h)[1]
         assert dds == pytest.approx((dsp - dsm) / (2 * h), abs=1e-5)
-    assert 0.0 <= s <= 1.0 and ds >= 0.0
+    assert -1e-12 <= s <= 1.0 + 1e-12 and ds >= 0.0  # the polynomial, up to rounding
 
 
 def test_min_jerk_boundary_conditions_and_peak_velocity():
