@@ -55,6 +55,8 @@ def columns(n: int = 3) -> tuple[tuple[str, str, str], ...]:
         ("y_G_vim", "m", "virtual object's G, Y_O"),
         ("z_G_vim", "m", "virtual object's G, Z_O"),
         ("vim_energy", "J", "virtual model's kinetic + elastic + gravity energy"),
+        ("port_energy", "J", "energy the operator's hand has put into the object since the "
+         "start, the integral of F_a . v_H (true; negative: the object gave energy to the hand)"),
     )
 
 

@@ -9,7 +9,9 @@
 * ``fidelity``: the operator's hand on the robot-rendered object against the same operator
   on the ideal virtual object (no robot, true wrench): RMS of the difference of H's path (m)
   and heading (rad), and the same normalised by the ideal motion's RMS excursion.
-* ``stability``, ``torque``: diverged or not (when, why), peak |tau| per joint, warnings.
+* ``stability``, ``torque``: diverged or not (when, why), the verdict (bounded and not
+  oscillating, odv.experiments.stability: its criterion and values), peak |tau| per joint,
+  warnings.
 * ``supervisor`` (supervised runs only): final mode, periods with each fault, the events.
 """
 
@@ -21,6 +23,7 @@ import numpy as np
 
 from odv.estimation.filters import discretise, q_filter_coeffs
 from odv.experiments.runner import IdealResult, RunResult
+from odv.experiments.stability import verdict
 
 COMPONENTS = ("fy", "fz", "nx")
 
@@ -96,6 +99,7 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
         "mujoco_warnings": int(sum(result.warnings.values())),
         "controller_counters": result.controller_counters,
         "vim_singular_steps": result.vim_singular_steps,
+        "verdict": verdict(result).to_dict(),
     }
     if result.final_mode != "unsupervised":
         out["supervisor"] = {

@@ -50,7 +50,7 @@ _LOG_COLS = ("t", "q1", "qd1", "q1_meas", "tau1", "x_E", "y_E", "z_E", "phi_E", 
              "y_E_ref", "z_E_ref", "phi_E_ref", "F_m_E_meas_fx", "F_Ba_B_hat_fx",
              "F_Ba_B_true_fx", "F_Bm_bar_B_fx", "a_bar_B_x", "dw_bar_B_x", "v_B_x",
              "F_a_H_hat_fx", "F_a_H_true_fx", "x_H", "y_H", "z_H", "x_G_vim", "y_G_vim",
-             "z_G_vim", "vim_energy")
+             "z_G_vim", "vim_energy", "port_energy")
 
 
 @dataclass
@@ -92,7 +92,7 @@ def make_plant(scenario: Scenario):
 
     rp, obj = scenario.run, scenario.object
     plant = Plant(scenario.robot.model, physics_dt=rp.physics_dt, integrator=rp.integrator,
-                  q0=rp.q0)
+                  q0=rp.q0, testbed=scenario.testbed)
     if obj.mass is not None:
         plant.set_object_inertial(obj.mass, obj.p_EB_E, obj.inertia_B, obj.R_EB)
     B = plant.site_pose("B")
@@ -288,12 +288,20 @@ def prepare(scenario: Scenario) -> Run:
     R_OB, p_OB = plant.pose_OB()
     p_OH = plant.pose_OH()[1]
     FP[SL.F_P_BH_B:SL.F_P_BH_B + 3] = R_OB.T @ (p_OH - p_OB)
-    tau, _, _, size = SL.ps_blocks(n)
+    tb = scenario.testbed
+    IP[SL.I_TAU_DELAY] = tb.torque_delay_steps
+    FP[SL.F_ACT_ALPHA] = 1.0 - np.exp(-2.0 * np.pi * tb.actuator_bandwidth_hz * rp.physics_dt) \
+        if tb.actuator_bandwidth_hz > 0.0 else 0.0
+    tau = SL.ps_blocks(n)[0]
+    applied, line, size = SL.ps_drive(n, tb.torque_delay_steps)
     PS = np.zeros(size)
     PS[SL.PS_TIME] = d.time
     PS[SL.PS_PHI] = plant.phi_E
-    # the first period: the controller's own gravity compensation
+    # the first period: the controller's own gravity compensation (also what the drive and
+    # its delay line hold at the start)
     PS[tau:tau + n] = cycle.robot.evaluate(q0).c
+    PS[applied:applied + n] = PS[tau:tau + n]
+    PS[line:size] = np.tile(PS[tau:tau + n], tb.torque_delay_steps + 1)
     cols = np.array([log.index[c] for c in _LOG_COLS], dtype=np.int64)
     return Run(scenario, plant, cycle, operator, sensor, encoders, log, RunResult(scenario, log),
                IP, FP, PS, cols, _cycle_offsets(cycle), np.zeros(15))
@@ -305,9 +313,9 @@ def run_scenario(
     faults: tuple = (),
 ) -> RunResult:
     """Run the closed loop for ``scenario.run.duration``; ``progress(fraction)`` is called
-    about a hundred times. With ``faults`` (odv.experiments.faults) or ``[supervisor] enabled``
-    the supervised loop (odv.experiments.supervised_run) runs instead (the same kernels, the supervisor in
-    Python between them)."""
+    about a hundred times. With ``faults`` (odv.experiments.faults) or ``[supervisor]
+    enabled`` the supervised loop (odv.experiments.supervised_run) runs instead (the same
+    kernels, the supervisor in Python between them)."""
     if faults or scenario.supervisor.enabled:
         from odv.experiments.supervised_run import run_supervised
 

@@ -2,8 +2,8 @@
 
 Every block's parameters are a section of the file (``[robot]``, ``[object]``,
 ``[virtual_object]``, ``[observer]``, ``[controller]``, ``[sensor]``, ``[encoders]``,
-``[operator]``, ``[supervisor]``); ``[run]`` holds the rates, the duration and the initial
-configuration. Unknown keys are
+``[operator]``, ``[supervisor]``, ``[testbed]``); ``[run]`` holds the rates, the duration and
+the initial configuration. Unknown keys are
 rejected with the nearest valid key, every error names its dotted key and the file.
 """
 
@@ -25,6 +25,7 @@ from odv.estimation.observer import ObserverParams
 from odv.safety.supervisor import SupervisorParams
 from odv.sim.operator import OperatorParams
 from odv.sim.sensors import EncoderParams, ForceTorqueSensorParams
+from odv.sim.testbed import TestbedParams
 from odv.virtual.params import VirtualObjectParams
 
 RENDERED = ("robot", "all")
@@ -192,6 +193,8 @@ class Scenario:
     encoders: EncoderParams = field(default_factory=EncoderParams)
     operator: OperatorParams = field(default_factory=OperatorParams)
     object: ObjectParams = field(default_factory=ObjectParams)
+    #: fidelity options of the simulated testbed, all off by default (odv.sim.testbed)
+    testbed: TestbedParams = field(default_factory=TestbedParams)
     #: off unless ``[supervisor] enabled = true``: the paper's runs are unsupervised
     supervisor: SupervisorParams = field(default_factory=lambda: SupervisorParams(enabled=False))
 

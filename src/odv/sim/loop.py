@@ -24,7 +24,8 @@ blocks of :mod:`odv.sim.operator` and :mod:`odv.sim.sensors` own (``P``, ``S``; 
 noise drawn beforehand from its seeded generator, ``ForceTorqueSensor.draw_noise``). This
 module's own arrays: IP (integers: MuJoCo's functions and data, sites, sensor addresses, joint
 addresses), FP (floats: the physics step, the divergence limits, the object's layout) and PS
-(the plant's state: time, E's unwrapped heading, the torque, the true joint state).
+(the plant's state: time, E's unwrapped heading, the energy the operator's hand has put into
+the object, the torque, the true joint state).
 """
 
 from __future__ import annotations
@@ -42,23 +43,33 @@ from odv.virtual.kernel import S_R, S_Y, vim_step
 # ---------------------------------------------------------------- integer parameters IP
 (I_STEP1, I_STEP2, I_FWDSKIP, I_OBJVEL, I_M, I_D) = range(6)
 (I_N, I_IE, I_IB, I_IH, I_BODY, I_SENS_F, I_SENS_N, I_SUBSTEPS, I_OPERATOR) = range(6, 15)
-I_QADR = 15  # then qposadr (n), dofadr (n), actuator ids (n)
+I_TAU_DELAY = 15  # control periods between the cycle's torque and the drive (odv.sim.testbed)
+I_QADR = 16  # then qposadr (n), dofadr (n), actuator ids (n)
 # ---------------------------------------------------------------- float parameters FP
 F_H, F_MAX_QD, F_MAX_ERR = range(3)
 F_R_EB = 3  # R_EB, row-major
 F_P_BH_B = 12  # H from B, in B
-F_SIZE = 15
+F_ACT_ALPHA = 15  # the drive's low-pass gain per physics step, 1 - exp(-2 pi f_c h) (0: none)
+F_SIZE = 16
 # ---------------------------------------------------------------- plant state PS
-PS_TIME, PS_PHI, PS_FIRST_SKIP = range(3)
-PS_HEAD_SIZE = 3
+PS_TIME, PS_PHI, PS_FIRST_SKIP, PS_PORT_ENERGY, PS_TAU_HEAD = range(5)
+PS_HEAD_SIZE = 5
 
 
 @njit(cache=True, inline="always")
 def ps_blocks(n):
     """Offsets in PS of TAU (the torque of the next period), QT, QDT (the true joint
-    positions and velocities), n each; PS's size."""
+    positions and velocities), n each; the size of PS without the drive's blocks."""
     o = PS_HEAD_SIZE
     return o, o + n, o + 2 * n, o + 3 * n
+
+
+@njit(cache=True, inline="always")
+def ps_drive(n, delay):
+    """Offsets in PS of the drive's applied torque (n) and of its delay line (``delay`` + 1
+    torques of n); PS's whole size."""
+    o = ps_blocks(n)[3]
+    return o, o + n, o + n + n * (delay + 1)
 
 
 @njit(cache=True, inline="always")
@@ -108,14 +119,36 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, 
     tau, qt, qdt, _ = ps_blocks(n)
     m, d = IP[I_M], IP[I_D]
     h = FP[F_H]
+    # the torque path (odv.sim.testbed): a delay line of whole periods, then the drive's lag
+    delay, alpha = IP[I_TAU_DELAY], FP[F_ACT_ALPHA]
+    src = tau
+    if delay > 0:
+        applied, line, _ = ps_drive(n, delay)
+        head = int(PS[PS_TAU_HEAD])
+        for i in range(n):
+            PS[line + head * n + i] = PS[tau + i]
+        head = (head + 1) % (delay + 1)  # now the oldest: written ``delay`` periods ago
+        PS[PS_TAU_HEAD] = head
+        src = line + head * n
+    applied = ps_drive(n, 0)[0]
     for i in range(n):
-        ctrl[IP[act + i]] = PS[tau + i]
+        ctrl[IP[act + i]] = PS[src + i]
     for s in range(IP[I_SUBSTEPS]):
+        if alpha > 0.0:
+            for i in range(n):
+                PS[applied + i] += alpha * (PS[src + i] - PS[applied + i])
+                ctrl[IP[act + i]] = PS[applied + i]
         skip = s == 0 and PS[PS_FIRST_SKIP] != 0.0
         if not skip:  # the first mj_step1 would repeat the last period's (module doc)
             ccall(IP[I_STEP1], (m, d))
         _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, True,
                         not skip)
+        # the interaction port: the grip wrench [f; n] (OS_F, in O) on H's twist [w; v]
+        # (vel6, world axes) over the substep, i.e. the energy the hand puts in (true)
+        power = 0.0
+        for i in range(3):
+            power += OS[K.OS_F + i] * vel6[3 + i] + OS[K.OS_F + 3 + i] * vel6[i]
+        PS[PS_PORT_ENERGY] += power * h
         ccall(IP[I_STEP2], (m, d))
         PS[PS_TIME] += h
     ccall(IP[I_STEP1], (m, d))
@@ -199,6 +232,7 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
         g = CO[5]  # the virtual object's G
         L[cols[25]], L[cols[26]], L[cols[27]] = W[g], W[g + 1], W[g + 2]
         L[cols[28]] = energy
+        L[cols[29]] = PS[PS_PORT_ENERGY]
     # divergence: reported as a result, never raised
     for i in range(qpos.shape[0]):
         if not math.isfinite(qpos[i]):

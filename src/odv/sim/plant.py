@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from odv import validation as val
 from odv.errors import ParameterError
 from odv.robot.model import RobotModel, model_path
+from odv.sim.testbed import TestbedParams
 
 Array = NDArray[np.float64]
 
@@ -46,6 +47,22 @@ class GripOperator(Protocol):
     def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
 
     def wrench(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
+
+
+def _with_flange(path: str, testbed: TestbedParams) -> mujoco.MjModel:
+    """The model of ``path`` with the object held through a torsional spring-damper at E (a
+    hinge about ``testbed.flange_axis`` in E, at the object body's origin, which is E)."""
+    spec = mujoco.MjSpec.from_file(path)
+    body = spec.body("object")
+    if body is None:
+        raise ParameterError("robot", "the model needs a body 'object' for a compliant "
+                             "flange", path)
+    body.add_joint(name="flange", type=mujoco.mjtJoint.mjJNT_HINGE,
+                   axis=list(testbed.flange_axis), pos=[0.0, 0.0, 0.0],
+                   stiffness=testbed.flange_stiffness, damping=testbed.flange_damping,
+                   limited=mujoco.mjtLimited.mjLIMITED_FALSE, armature=0.0,
+                   frictionloss=0.0)
+    return spec.compile()
 
 
 def heading(R: ArrayLike) -> float:
@@ -74,16 +91,22 @@ class Plant:
         physics_dt: float = 0.0005,
         integrator: str = "implicitfast",
         q0: ArrayLike | None = None,
+        testbed: TestbedParams | None = None,
     ) -> None:
         self.physics_dt = val.positive("physics_dt", physics_dt, "s")
         integrator = val.one_of("integrator", integrator, INTEGRATORS)
         self.robot = RobotModel(robot)  # parses the file; the plant steps its own MjData
         self.model = m = self.robot.model
+        self._qadr, self._dadr = self.robot.qadr, self.robot.dadr
+        if testbed is not None and testbed.compliant_flange:
+            self.model = m = _with_flange(self.robot.path, testbed)
+            jids = [m.joint(name).id for name in self.robot.joint_names]
+            self._qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
+            self._dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
         m.opt.timestep = self.physics_dt
         m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         self.data = mujoco.MjData(m)
         self.n = self.robot.n
-        self._qadr, self._dadr = self.robot.qadr, self.robot.dadr
         self._act = self.robot.actuator_ids
         self.tau_limit = np.array(self.robot.tau_max)
         try:

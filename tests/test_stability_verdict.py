@@ -1,0 +1,140 @@
+"""Stability verdicts: bounded and not oscillating (odv.experiments.stability)."""
+
+import numpy as np
+import pytest
+
+from odv.errors import ParameterError
+from odv.experiments import layout as L
+from odv.experiments.log import RunLog
+from odv.experiments.runner import run_scenario
+from odv.experiments.scenario import load_scenario
+from odv.experiments.stability import StabilityCriterion, verdict
+
+LIMIT = np.array([150.0, 50.0, 10.0])  # the SCARA's torque limits (N m)
+
+
+def _log(tau: np.ndarray, dt: float = 0.002) -> RunLog:
+    """A log with the given torques (rows: periods) and everything else at rest."""
+    log = RunLog(tau.shape[0], tau.shape[1])
+    log.data[:] = 0.0
+    log.n = tau.shape[0]
+    log.data[:, log.index["t"]] = dt * np.arange(1, tau.shape[0] + 1)
+    log.data[:, [log.index[f"tau{i + 1}"] for i in range(tau.shape[1])]] = tau
+    return log
+
+
+def _sine_on_joint3(amplitude: float, t_on: float, duration: float = 8.0) -> RunLog:
+    t = 0.002 * np.arange(1, int(duration / 0.002) + 1)
+    tau = np.zeros((t.size, 3))
+    tau[:, 2] = np.where(t > t_on, amplitude * np.sin(2 * np.pi * 50.0 * t), 0.0)
+    return _log(tau)
+
+
+def test_a_sinusoid_above_the_threshold_is_a_sustained_oscillation_from_its_start():
+    # RMS of A sin = A / sqrt(2): 0.2 of the limit gives 0.141 > 0.1 (the default threshold)
+    v = verdict(_sine_on_joint3(0.2 * LIMIT[2], t_on=3.0), tau_limit=LIMIT)
+    assert v.bounded and v.oscillating and not v.stable
+    assert v.torque_band_ratio == pytest.approx(0.2 / np.sqrt(2), rel=0.02)
+    c = v.criterion
+    assert v.onset_s == pytest.approx(3.0)  # the first flagged window starts at 3.0 s
+    assert v.detection_s == pytest.approx(3.0 + c.sustain_s)
+    assert "torque band power" in v.reason
+
+
+def test_a_sinusoid_below_the_threshold_or_too_short_is_not_one():
+    v = verdict(_sine_on_joint3(0.1 * LIMIT[2], t_on=1.0), tau_limit=LIMIT)
+    assert v.stable and v.torque_band_ratio == pytest.approx(0.1 / np.sqrt(2), rel=0.02)
+    # three flagged windows (1.5 s) are not the four (2 s) the criterion asks for
+    v = verdict(_sine_on_joint3(0.5 * LIMIT[2], t_on=6.5), tau_limit=LIMIT)
+    assert v.stable and v.torque_band_ratio > 0.3 and v.onset_s is None
+
+
+def test_a_torque_pinned_at_its_limit_is_sustained_saturation():
+    tau = np.zeros((4000, 3))
+    tau[1000:, 0] = LIMIT[0]  # no band power: a constant torque at the limit
+    v = verdict(_log(tau), tau_limit=LIMIT)
+    assert not v.stable and "sustained saturation" in v.reason
+    assert v.saturation_fraction == pytest.approx(1.0)
+
+
+def test_a_bare_log_needs_the_torque_limits_and_the_criterion_checks_its_fields():
+    with pytest.raises(ParameterError, match="tau_limit"):
+        verdict(_sine_on_joint3(1.0, 1.0))
+    with pytest.raises(ParameterError, match="saturation_fraction"):
+        StabilityCriterion(saturation_fraction=1.5)
+    with pytest.raises(ParameterError, match="window_s"):
+        StabilityCriterion(window_s=0.0)
+
+
+def test_the_stiff_hinge_limit_cycle_is_called_unstable_though_the_run_never_stops():
+    # the object on a stiff torsional hinge at E (a 212 Hz coupled mode), the operator idle:
+    # the torques chatter between their limits while the state stays in range
+    sc = load_scenario("E1", ["run.duration=3.0", "operator.waypoints=[]",
+                              "testbed.flange_stiffness=20000", "testbed.flange_damping=0.5"])
+    res = run_scenario(sc)
+    assert not res.diverged and sum(res.warnings.values()) == 0
+    v = verdict(res)
+    assert v.bounded and v.oscillating and not v.stable
+    assert v.saturation_fraction > 0.5 and v.torque_band_ratio > 0.5
+    assert v.port_power_W > 1.0  # the robot pushes energy into the person's hand
+
+
+@pytest.mark.parametrize("name", ["E1", "E2"])
+def test_the_default_runs_are_called_stable(name):
+    res = run_scenario(load_scenario(name))
+    v = verdict(res)
+    assert v.stable and v.conclusive and v.reason == ""
+    assert v.run_length_s == pytest.approx(10.0)
+    assert v.torque_band_ratio < 0.5 * v.criterion.torque_band_ratio
+
+
+def test_port_energy_is_the_integral_of_the_hands_power():
+    # independent of the loop's sum: F_a at H (logged in H axes) rotated to O with
+    # R_OH = Rz(phi_E) R_EB, on H's velocity and the heading rate, by the trapezoid rule
+    res = run_scenario(load_scenario("E2", ["run.duration=3.0"]))
+    log = res.log
+    t, phi = log["t"], log["phi_E"]
+    F_H = log.group("F_a_H_true_fx")
+    P = np.zeros(t.size)
+    vx, vy, wz = np.gradient(log["x_H"], t), np.gradient(log["y_H"], t), np.gradient(phi, t)
+    for k in range(t.size):
+        c, s = np.cos(phi[k]), np.sin(phi[k])
+        R_OH = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ L.R_EB
+        f, n = R_OH @ F_H[k, :3], R_OH @ F_H[k, 3:]
+        P[k] = f[0] * vx[k] + f[1] * vy[k] + n[2] * wz[k]
+    E = log["port_energy"]
+    expected = E[0] + np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))])
+    assert np.max(np.abs(E)) > 0.05  # the operator really does work on the object
+    assert np.max(np.abs(E - expected)) < 0.02 * np.max(np.abs(E))
+
+
+def _prepared(*sets):
+    from odv.experiments.runner import prepare
+
+    return prepare(load_scenario("E1", ["run.duration=1.0", "operator.waypoints=[]", *sets]))
+
+
+def test_torque_delay_applies_the_torque_of_whole_periods_earlier():
+    run = _prepared("testbed.torque_delay_steps=3")
+    ctrl, act = run.plant.data.ctrl, run.plant._act
+    tau0 = run.se("tau").copy()
+    applied = []
+    for k in range(6):
+        run.se("tau")[:] = tau0 + k + 1.0
+        run.plant_period()
+        applied.append(ctrl[act].copy())
+    # periods 0-2 still apply the start torque; period k >= 3 applies the command of k - 3
+    for k in range(6):
+        expected = tau0 if k < 3 else tau0 + (k - 3) + 1.0
+        assert np.allclose(applied[k], np.clip(expected, -LIMIT, LIMIT))
+
+
+def test_the_drive_is_a_first_order_lag_at_the_physics_rate():
+    f_c, h = 50.0, 0.0005
+    run = _prepared(f"testbed.actuator_bandwidth_hz={f_c}")
+    ctrl, act = run.plant.data.ctrl, run.plant._act
+    tau0 = run.se("tau").copy()
+    run.se("tau")[:] = tau0 + 1.0  # a step of 1 N m on every joint
+    run.plant_period()
+    # 4 substeps of y += a (u - y), a = 1 - exp(-2 pi f_c h): y = 1 - exp(-2 pi f_c 4 h)
+    assert np.allclose(ctrl[act] - tau0, 1.0 - np.exp(-2 * np.pi * f_c * 4 * h), rtol=1e-12)
