@@ -57,6 +57,12 @@ def columns(n: int = 3) -> tuple[tuple[str, str, str], ...]:
         ("vim_energy", "J", "virtual model's kinetic + elastic + gravity energy"),
         ("port_energy", "J", "energy the operator's hand has put into the object since the "
          "start, the integral of F_a . v_H (true; negative: the object gave energy to the hand)"),
+        *[(f"q{c}_E", "1", f"E's orientation in O (true), unit quaternion {c} (w >= 0)")
+          for c in "wxyz"],
+        *[(f"q{c}_E_ref", "1", f"E's reference orientation, unit quaternion {c} (w >= 0)")
+          for c in "wxyz"],
+        *[(f"q{c}_H", "1", f"H's orientation in O (true), unit quaternion {c} (w >= 0)")
+          for c in "wxyz"],
     )
 
 

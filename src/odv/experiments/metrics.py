@@ -1,14 +1,17 @@
 """Figures of merit of a run, against the simulator's ground truth (written as metrics.json).
 
-* ``estimate``: normalised RMS error of the operator-wrench estimate (^B f_y, ^B f_z, ^B n_x:
-  the components a planar robot renders, eq. 27) against the true wrench (``nrms_raw``), and
+* ``estimate``: normalised RMS error of the operator-wrench estimate in the components the
+  loop renders (all six for a 6- or 7-joint arm; ^B f_y, ^B f_z, ^B n_x for the planar SCARA,
+  eq. 27) against the true wrench (``nrms_raw``), and
   against the true wrench passed through the same discrete Q filters as the observer
   (``nrms_vs_filtered``: what is left once the filter's lag, a design choice, is removed);
   nrms = rms(estimate - truth) / rms(truth).
-* ``tracking``: E's position (m) and heading (rad) error against the virtual reference.
+* ``tracking``: E's position (m), heading about Z_O and orientation (rad, the angle of the
+  rotation between E and its reference) error against the virtual reference.
 * ``fidelity``: the operator's hand on the robot-rendered object against the same operator
-  on the ideal virtual object (no robot, true wrench): RMS of the difference of H's path (m)
-  and heading (rad), and the same normalised by the ideal motion's RMS excursion.
+  on the ideal virtual object (no robot, true wrench): RMS of the difference of H's path (m),
+  of the heading about Z_O and of H's orientation (rad, the angle between the two), and the
+  same normalised by the ideal motion's RMS excursion (distance and angle from the start).
 * ``stability``, ``torque``: diverged or not (when, why), the verdict (bounded and not
   oscillating, odv.experiments.stability: its criterion and values), peak |tau| per joint,
   warnings.
@@ -25,7 +28,13 @@ from odv.estimation.filters import discretise, q_filter_coeffs
 from odv.experiments.runner import IdealResult, RunResult
 from odv.experiments.stability import verdict
 
-COMPONENTS = ("fy", "fz", "nx")
+COMPONENTS = ("fy", "fz", "nx")  #: the planar SCARA's rendered components (eq. 27)
+
+
+def quat_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """The angle (rad, in [0, pi]) of the rotation between unit quaternions, row by row."""
+    d = np.abs(np.sum(np.asarray(q1) * np.asarray(q2), axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
 
 
 def _rms(x: np.ndarray) -> float:
@@ -56,7 +65,7 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
     log = result.log
     out: dict = {"scenario": result.scenario.name, "estimator": result.scenario.observer.method}
     est = {}
-    for c in COMPONENTS:
+    for c in result.rendered:
         truth = log[f"F_Ba_B_true_{c}"]
         hat = log[f"F_Ba_B_hat_{c}"]
         est[c] = {
@@ -70,25 +79,34 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
     dz = log["z_E"] - log["z_E_ref"]
     dphi = log["phi_E"] - log["phi_E_ref"]
     epos = np.sqrt(dx * dx + dy * dy + dz * dz)
+    erot = quat_angle(log.group("qw_E", 4), log.group("qw_E_ref", 4))
     out["tracking"] = {
         "position_rms_m": _rms(epos),
         "position_max_m": float(epos.max()) if epos.size else float("nan"),
         "heading_rms_rad": _rms(dphi),
         "heading_max_rad": float(np.abs(dphi).max()) if dphi.size else float("nan"),
+        "orientation_rms_rad": _rms(erot),
+        "orientation_max_rad": float(erot.max()) if erot.size else float("nan"),
     }
     if ideal is not None:
         n = min(log.n, ideal.t.size)
-        dpH = np.hypot(log["x_H"][:n] - ideal.p_OH[:n, 0], log["y_H"][:n] - ideal.p_OH[:n, 1])
+        p_H = np.column_stack([log["x_H"], log["y_H"], log["z_H"]])[:n]
+        dpH = np.linalg.norm(p_H - ideal.p_OH[:n], axis=1)
         dphiH = log["phi_E"][:n] - ideal.phi[:n]
-        exc = np.hypot(*(ideal.p_OH[:n] - ideal.p_OH[0]).T)
+        drH = quat_angle(log.group("qw_H", 4)[:n], ideal.q_OH[:n])
+        exc = np.linalg.norm(ideal.p_OH[:n] - ideal.p_OH[0], axis=1)
         exc_phi = ideal.phi[:n] - ideal.phi[0]
+        exc_rot = quat_angle(ideal.q_OH[:n], ideal.q_OH[0])
         out["fidelity"] = {
             "hand_path_rms_m": _rms(dpH),
             "hand_path_nrms": _nrms(dpH, exc),
             "heading_rms_rad": _rms(dphiH),
             "heading_nrms": _nrms(dphiH, exc_phi),
+            "orientation_rms_rad": _rms(drH),
+            "orientation_nrms": _nrms(drH, exc_rot),
             "ideal_hand_excursion_rms_m": _rms(exc),
             "ideal_heading_excursion_rms_rad": _rms(exc_phi),
+            "ideal_orientation_excursion_rms_rad": _rms(exc_rot),
         }
     tau = log.joints("tau")
     out["stability"] = {

@@ -50,7 +50,7 @@ _LOG_COLS = ("t", "q1", "qd1", "q1_meas", "tau1", "x_E", "y_E", "z_E", "phi_E", 
              "y_E_ref", "z_E_ref", "phi_E_ref", "F_m_E_meas_fx", "F_Ba_B_hat_fx",
              "F_Ba_B_true_fx", "F_Bm_bar_B_fx", "a_bar_B_x", "dw_bar_B_x", "v_B_x",
              "F_a_H_hat_fx", "F_a_H_true_fx", "x_H", "y_H", "z_H", "x_G_vim", "y_G_vim",
-             "z_G_vim", "vim_energy", "port_energy")
+             "z_G_vim", "vim_energy", "port_energy", "qw_E", "qw_E_ref", "qw_H")
 
 
 @dataclass
@@ -75,15 +75,19 @@ class RunResult:
     supervisor_counts: dict[str, int] = field(default_factory=dict)
     final_mode: str = "unsupervised"
     contacts: int = 0
+    #: the components of the operator's wrench at B (B's axes at the start) the loop renders:
+    #: all six for an arm of six joints or more, (fy, fz, nx) for the paper's planar SCARA
+    rendered: tuple[str, ...] = ("fx", "fy", "fz", "nx", "ny", "nz")
 
 
 @dataclass
 class IdealResult:
     """The operator handling the ideal virtual object directly (no robot): what they should feel."""
 
-    t: np.ndarray
-    p_OH: np.ndarray  # (n, 2) m
-    phi: np.ndarray  # (n,) rad, heading of the object (as phi_E)
+    t: np.ndarray  # (n,) s
+    p_OH: np.ndarray  # (n, 3) m, H's position in O
+    q_OH: np.ndarray  # (n, 4) H's orientation in O, unit quaternion (w, x, y, z), w >= 0
+    phi: np.ndarray  # (n,) rad, heading of the object about Z_O (as phi_E)
 
 
 def make_plant(scenario: Scenario):
@@ -288,6 +292,7 @@ def prepare(scenario: Scenario) -> Run:
     R_OB, p_OB = plant.pose_OB()
     p_OH = plant.pose_OH()[1]
     FP[SL.F_P_BH_B:SL.F_P_BH_B + 3] = R_OB.T @ (p_OH - p_OB)
+    FP[SL.F_R_BH:SL.F_R_BH + 9] = (R_OB.T @ plant.pose_OH()[0]).ravel()
     tb = scenario.testbed
     IP[SL.I_TAU_DELAY] = tb.torque_delay_steps
     FP[SL.F_ACT_ALPHA] = 1.0 - np.exp(-2.0 * np.pi * tb.actuator_bandwidth_hz * rp.physics_dt) \
@@ -303,8 +308,20 @@ def prepare(scenario: Scenario) -> Run:
     PS[applied:applied + n] = PS[tau:tau + n]
     PS[line:size] = np.tile(PS[tau:tau + n], tb.torque_delay_steps + 1)
     cols = np.array([log.index[c] for c in _LOG_COLS], dtype=np.int64)
-    return Run(scenario, plant, cycle, operator, sensor, encoders, log, RunResult(scenario, log),
+    result = RunResult(scenario, log, rendered=_rendered_components(cycle, R_OB))
+    return Run(scenario, plant, cycle, operator, sensor, encoders, log, result,
                IP, FP, PS, cols, _cycle_offsets(cycle), np.zeros(15))
+
+
+def _rendered_components(cycle: ControlCycle, R_OB: np.ndarray) -> tuple[str, ...]:
+    """The wrench components at B (B's axes) the cycle's projector passes (eq. 27)."""
+    from odv.cycle import P_PI
+
+    Pi = cycle.P[P_PI:P_PI + 36].reshape(6, 6)
+    T = np.kron(np.eye(2), R_OB)
+    diag = np.diag(T.T @ Pi @ T)
+    return tuple(c for c, d in zip(("fx", "fy", "fz", "nx", "ny", "nz"), diag, strict=True)
+                 if d > 0.5)
 
 
 def run_scenario(
@@ -362,8 +379,9 @@ def simulate_ideal(scenario: Scenario, duration: float | None = None) -> IdealRe
     G = np.concatenate([R_GE @ (np.asarray(obj.p_EH_E) - np.asarray(obj.p_EG_E)),
                         R_GE.ravel()])
     n_ctrl = int(round((duration or rp.duration) / rp.control_dt))
-    t, p_OH, phi = np.zeros(n_ctrl), np.zeros((n_ctrl, 2)), np.zeros(n_ctrl)
+    t, phi = np.zeros(n_ctrl), np.zeros(n_ctrl)
+    p_OH, q_OH = np.zeros((n_ctrl, 3)), np.zeros((n_ctrl, 4))
     SL.ideal_loop(vim.P, vim.S, operator.P, operator.S, G, rp.substeps, rp.control_dt,
-                  plant.phi_E, t, p_OH, phi)
-    return IdealResult(t, p_OH, phi)
+                  plant.phi_E, t, p_OH, q_OH, phi)
+    return IdealResult(t, p_OH, q_OH, phi)
 

@@ -7,11 +7,11 @@ float64 arrays, ``P`` (constants) and ``S`` (state), laid out by the offsets bel
 ``step`` calls the kernel here; the compiled plant period (odv.sim.loop.plant_period) calls
 the same kernels on the same arrays.
 
-* Operator (odv.sim.operator): ``P`` holds the hand's impedance, the grip, ``dt``, the frame
-  of the intent set at the reset (origin, axes, heading, pivot) and the waypoints
-  (:data:`OP_WP` on, 4 floats each: t, a, b, dpsi); ``S`` the time, the hand's state and the
-  grip wrench [f; n] at H in O (:data:`OS_F`, f_z and the horizontal moments stay zero).
-  :func:`operator_intent`, :func:`operator_wrench`, :func:`operator_step`.
+* Operator (odv.sim.operator): ``P`` holds the hand's impedance, the grip, ``dt``, the grip
+  pose at the reset (H's position and orientation, the pivot) and the waypoints (:data:`OP_WP`
+  on, :data:`OP_WP_SIZE` floats each, resolved in O at the reset); ``S`` the time, the hand's
+  pose and twist in 3-D, the grip wrench [f; n] at H in O (:data:`OS_F`), the intent last
+  evaluated and scratch. :func:`operator_intent`, :func:`operator_wrench`, :func:`operator_step`.
 * F/T sensor (odv.sim.sensors): ``P`` holds the sampling period, the per-axis bias, noise,
   resolution and range; ``S`` the sample clock, the delay line's head, the reading
   (:data:`FTS_OUT`) and the delay line itself (:data:`FTS_BUF` on, 6 floats a sample). The
@@ -27,12 +27,11 @@ freezes them into the cached machine code (see odv.virtual.kernel).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from odv.arrays import Layout
+from odv.spatial.kernel import cross, mm, mmt, mv, so3_exp, so3_log
 
 __all__ = [
     "FTP_SIZE",
@@ -58,29 +57,38 @@ _p = Layout()
 OP_MH = _p.add(1)  #: hand mass m_h [kg]
 OP_KA = _p.add(1)  #: arm stiffness K_a [N/m]
 OP_DA = _p.add(1)  #: arm damping D_a [N s/m]
-OP_IH = _p.add(1)  #: hand yaw inertia I_h [kg m^2]
+OP_IH = _p.add(1)  #: hand rotational inertia I_h (isotropic) [kg m^2]
 OP_KW = _p.add(1)  #: wrist stiffness k_w [N m/rad]
-OP_DW = _p.add(1)  #: wrist damping d_w
+OP_DW = _p.add(1)  #: wrist damping d_w [N m s/rad]
 OP_KG = _p.add(1)  #: grip stiffness K_g [N/m]
-OP_DG = _p.add(1)  #: grip damping D_g
+OP_DG = _p.add(1)  #: grip damping D_g [N s/m]
 OP_KGT = _p.add(1)  #: grip torsional stiffness k_g [N m/rad]
-OP_DGT = _p.add(1)  #: grip torsional damping d_g
+OP_DGT = _p.add(1)  #: grip torsional damping d_g [N m s/rad]
 OP_DT = _p.add(1)  #: physics timestep [s]
 OP_PIVOT = _p.add(1)  #: 1.0: the intent is a rigid turn about OP_PIV
-OP_PIV = _p.add(2)  #: the pivot in O (x, y) [m]
-OP_ORIGIN = _p.add(2)  #: the grip point at the reset (x, y) in O [m]
-OP_AXES = _p.add(4)  #: the waypoint frame's axes in O, as the columns of a row-major 2x2
-OP_PSI0 = _p.add(1)  #: the object's heading at the reset [rad]
-OP_WP = _p.size  #: the waypoints, 4 floats each (t, a, b, dpsi)
+OP_PIV = _p.add(3)  #: the pivot in O [m]
+OP_ORIGIN = _p.add(3)  #: the grip point H at the reset, in O [m]
+OP_R0 = _p.add(9)  #: R_OH at the reset, row-major
+OP_FF = _p.add(3)  #: the arm's feedforward force in O [N]
+OP_WP = _p.size  #: the waypoints, OP_WP_SIZE floats each (see below)
+#: a waypoint: its time [s], the intended displacement of H (in O, m) and rotation of the
+#: grip (R_rel, in O, row-major) since the reset, and the rotation vector of the move that
+#: ends there, log(R_rel,k R_rel,k-1^T) in O [rad]
+WP_T, WP_D, WP_R, WP_A = 0, 1, 4, 13
+OP_WP_SIZE = 16
 
 _s = Layout()
 OS_T = _s.add(1)  #: time since the reset [s]
-OS_PH = _s.add(2)  #: hand position p_h (x, y) in O [m]
-OS_VH = _s.add(2)  #: hand velocity v_h [m/s]
-OS_PSI = _s.add(1)  #: hand heading psi_h [rad]
-OS_R = _s.add(1)  #: hand yaw rate r_h [rad/s]
+OS_PH = _s.add(3)  #: hand position p_h in O [m]
+OS_VH = _s.add(3)  #: hand velocity v_h in O [m/s]
+OS_RH = _s.add(9)  #: hand orientation R_Oh, row-major
+OS_WH = _s.add(3)  #: hand angular velocity w_h in O [rad/s]
 OS_F = _s.add(6)  #: the grip wrench on the object at H, [f; n] in O [N, N m]
+OS_I = _s.add(24)  #: the intent at the last evaluation: p, v, a (3 each), R (9), w, dw (3 each)
+OS_TMP = _s.add(18)  #: scratch
 OS_SIZE = _s.size
+#: offsets inside the intent block OS_I
+I_P, I_V, I_A, I_R, I_W, I_DW = 0, 3, 6, 9, 18, 21
 
 # ---------------------------------------------------------------- F/T sensor: P and S
 _p = Layout()
@@ -143,83 +151,116 @@ def min_jerk(tau):
 
 
 @njit(cache=True)
-def operator_intent(P, t):
-    """The intent at t: the grip point (x, y), its velocity and acceleration in O, the heading,
-    its rate and its rate's derivative (9 floats)."""
-    o = OP_WP
-    n = (P.shape[0] - o) // 4
-    p0 = p1 = p2 = p3 = 0.0
+def operator_intent(P, S, t):
+    """The intent at t into S[OS_I:]: the grip point's position, velocity and acceleration in
+    O, the hand's orientation R_Oi and its angular velocity and acceleration in O.
+
+    Each move runs from the previous waypoint (the first from the reset pose) on a
+    minimum-jerk profile s(t): the displacement d = d0 + s (d1 - d0) and the rotation
+    R_rel = exp(s a) R_rel,0 (a: the move's rotation vector, so the angular velocity is
+    ds/dt a); R_Oi = R_rel R_OH(0). With a pivot, the grip point turns with R_rel about it."""
+    o, size = OP_WP, OP_WP_SIZE
+    n = (P.shape[0] - o) // size
     lo, hi = 0, n  # the first waypoint still ahead, by bisection
     while lo < hi:
         mid = (lo + hi) // 2
-        if t >= P[o + 4 * mid]:
+        if t >= P[o + size * mid]:
             lo = mid + 1
         else:
             hi = mid
     k = lo
-    if k > 0:
-        w = o + 4 * (k - 1)
-        p0, p1, p2, p3 = P[w], P[w + 1], P[w + 2], P[w + 3]
-    if k == n:  # after the last waypoint the intent holds
-        ab0, ab1, dab0, dab1, ddab0, ddab1 = p1, p2, 0.0, 0.0, 0.0, 0.0
-        psi, r, rd = p3, 0.0, 0.0
+    I, T_ = OS_I, OS_TMP
+    if k == n:  # after the last waypoint (or with none) the intent holds
+        s = ds = dds = 0.0
     else:
-        w = o + 4 * k
-        T = P[w] - p0
-        s, ds, dds = min_jerk((t - p0) / T)
+        t0 = P[o + size * (k - 1)] if k > 0 else 0.0
+        T = P[o + size * k] - t0
+        s, ds, dds = min_jerk((t - t0) / T)
         ds, dds = ds / T, dds / (T * T)
-        psi = p3 + s * (P[w + 3] - p3)
-        r = ds * (P[w + 3] - p3)
-        rd = dds * (P[w + 3] - p3)
-        D0, D1 = P[w + 1] - p1, P[w + 2] - p2
-        ab0, ab1, dab0, dab1 = p1 + s * D0, p2 + s * D1, ds * D0, ds * D1
-        ddab0, ddab1 = dds * D0, dds * D1
+    # the previous waypoint (the reset pose before the first) and the move to the next
+    d00 = d01 = d02 = 0.0
+    if k > 0:
+        w = o + size * (k - 1)
+        d00, d01, d02 = P[w + WP_D], P[w + WP_D + 1], P[w + WP_D + 2]
+        for i in range(9):
+            S[T_ + i] = P[w + WP_R + i]
+    else:
+        for i in range(9):
+            S[T_ + i] = 1.0 if i % 4 == 0 else 0.0
+    a0 = a1 = a2 = D0 = D1 = D2 = 0.0
+    if k < n:
+        w = o + size * k
+        a0, a1, a2 = P[w + WP_A], P[w + WP_A + 1], P[w + WP_A + 2]
+        D0, D1, D2 = P[w + WP_D] - d00, P[w + WP_D + 1] - d01, P[w + WP_D + 2] - d02
+    so3_exp(s * a0, s * a1, s * a2, S, T_ + 9)
+    mm(S, T_ + 9, S, T_, S, I + I_R)  # R_rel = exp(s a) R_rel,0
+    for i in range(9):
+        S[T_ + i] = S[I + I_R + i]
+    mm(S, T_, P, OP_R0, S, I + I_R)  # R_Oi = R_rel R_OH(0)
+    w0, w1, w2 = ds * a0, ds * a1, ds * a2
+    e0, e1, e2 = dds * a0, dds * a1, dds * a2
+    S[I + I_W], S[I + I_W + 1], S[I + I_W + 2] = w0, w1, w2
+    S[I + I_DW], S[I + I_DW + 1], S[I + I_DW + 2] = e0, e1, e2
     if P[OP_PIVOT] != 0.0:  # a rigid turn of the grip about the pivot (E2: about C)
-        c0, c1 = P[OP_PIV], P[OP_PIV + 1]
-        ca, sa = math.cos(psi), math.sin(psi)
-        e0, e1 = P[OP_ORIGIN] - c0, P[OP_ORIGIN + 1] - c1
-        d0, d1 = ca * e0 - sa * e1, sa * e0 + ca * e1
-        return (c0 + d0, c1 + d1, r * -d1, r * d0, rd * -d1 - r * r * d0,
-                rd * d0 - r * r * d1, P[OP_PSI0] + psi, r, rd)
-    A = OP_AXES
-    return (P[OP_ORIGIN] + (P[A] * ab0 + P[A + 1] * ab1),
-            P[OP_ORIGIN + 1] + (P[A + 2] * ab0 + P[A + 3] * ab1),
-            P[A] * dab0 + P[A + 1] * dab1, P[A + 2] * dab0 + P[A + 3] * dab1,
-            P[A] * ddab0 + P[A + 1] * ddab1, P[A + 2] * ddab0 + P[A + 3] * ddab1,
-            P[OP_PSI0] + psi, r, rd)
+        c0, c1, c2 = P[OP_PIV], P[OP_PIV + 1], P[OP_PIV + 2]
+        r0, r1, r2 = mv(S, T_, P[OP_ORIGIN] - c0, P[OP_ORIGIN + 1] - c1, P[OP_ORIGIN + 2] - c2)
+        v0, v1, v2 = cross(w0, w1, w2, r0, r1, r2)
+        u0, u1, u2 = cross(e0, e1, e2, r0, r1, r2)
+        x0, x1, x2 = cross(w0, w1, w2, v0, v1, v2)
+        S[I + I_P], S[I + I_P + 1], S[I + I_P + 2] = c0 + r0, c1 + r1, c2 + r2
+        S[I + I_V], S[I + I_V + 1], S[I + I_V + 2] = v0, v1, v2
+        S[I + I_A], S[I + I_A + 1], S[I + I_A + 2] = u0 + x0, u1 + x1, u2 + x2
+    else:
+        S[I + I_P] = P[OP_ORIGIN] + d00 + s * D0
+        S[I + I_P + 1] = P[OP_ORIGIN + 1] + d01 + s * D1
+        S[I + I_P + 2] = P[OP_ORIGIN + 2] + d02 + s * D2
+        S[I + I_V], S[I + I_V + 1], S[I + I_V + 2] = ds * D0, ds * D1, ds * D2
+        S[I + I_A], S[I + I_A + 1], S[I + I_A + 2] = dds * D0, dds * D1, dds * D2
 
 
 @njit(cache=True)
-def operator_wrench(P, S, pH0, pH1, vH0, vH1, phi, phid):
-    """The grip wrench on the object at H (fx, fy, nz in O, also into S[OS_F:]) from H's
-    position and velocity (x, y) and the object's heading and its rate; the hand holds."""
-    fx = P[OP_KG] * (S[OS_PH] - pH0) + P[OP_DG] * (S[OS_VH] - vH0)
-    fy = P[OP_KG] * (S[OS_PH + 1] - pH1) + P[OP_DG] * (S[OS_VH + 1] - vH1)
-    nz = P[OP_KGT] * (S[OS_PSI] - phi) + P[OP_DGT] * (S[OS_R] - phid)
-    F = OS_F
-    S[F], S[F + 1], S[F + 5] = fx, fy, nz
-    return fx, fy, nz
+def operator_wrench(P, S, p_OH, R_OH, ro, vel6):
+    """The grip wrench on the object at H, [f; n] in O, into S[OS_F:], from H's position
+    ``p_OH`` (3), orientation ``R_OH[ro:ro+9]`` (row-major) and twist ``vel6`` ([w; v] in O,
+    MuJoCo's order); the hand holds still. The grip is a spring-damper in translation and in
+    rotation: f = K_g (p_h - p_H) + D_g (v_h - v_H), n = k_g log(R_Oh R_OH^T) + d_g (w_h - w_H)."""
+    F, T_ = OS_F, OS_TMP
+    for i in range(3):
+        S[F + i] = P[OP_KG] * (S[OS_PH + i] - p_OH[i]) + P[OP_DG] * (S[OS_VH + i] - vel6[3 + i])
+    mmt(S, OS_RH, R_OH, ro, S, T_)
+    t0, t1, t2 = so3_log(S, T_)
+    S[F + 3] = P[OP_KGT] * t0 + P[OP_DGT] * (S[OS_WH] - vel6[0])
+    S[F + 4] = P[OP_KGT] * t1 + P[OP_DGT] * (S[OS_WH + 1] - vel6[1])
+    S[F + 5] = P[OP_KGT] * t2 + P[OP_DGT] * (S[OS_WH + 2] - vel6[2])
 
 
 @njit(cache=True)
-def operator_step(P, S, pH0, pH1, vH0, vH1, phi, phid):
-    """:func:`operator_wrench` at the current hand state, then the hand advanced by dt: arm
-    impedance toward the minimum-jerk intent minus the grip's reaction, semi-implicit Euler."""
-    fx, fy, nz = operator_wrench(P, S, pH0, pH1, vH0, vH1, phi, phid)
-    pi0, pi1, vi0, vi1, _, _, psi_i, r_i, _ = operator_intent(P, S[OS_T])
-    ph, vh = OS_PH, OS_VH
-    ax = (P[OP_KA] * (pi0 - S[ph]) + P[OP_DA] * (vi0 - S[vh]) - fx) / P[OP_MH]
-    ay = (P[OP_KA] * (pi1 - S[ph + 1]) + P[OP_DA] * (vi1 - S[vh + 1]) - fy) / P[OP_MH]
-    al = (P[OP_KW] * (psi_i - S[OS_PSI]) + P[OP_DW] * (r_i - S[OS_R]) - nz) / P[OP_IH]
-    dt = P[OP_DT]
-    S[vh] += ax * dt
-    S[vh + 1] += ay * dt
-    S[ph] += S[vh] * dt
-    S[ph + 1] += S[vh + 1] * dt
-    S[OS_R] += al * dt
-    S[OS_PSI] += S[OS_R] * dt
+def operator_step(P, S, p_OH, R_OH, ro, vel6):
+    """:func:`operator_wrench` at the current hand state, then the hand advanced by dt: the
+    arm's impedance toward the minimum-jerk intent minus the grip's reaction,
+        m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) + f_ff - f,
+        I_h dw_h/dt = k_w log(R_Oi R_Oh^T) + d_w (w_i - w_h) - n,
+    semi-implicit Euler (R_Oh <- exp(w_h dt) R_Oh). The hand carries no weight of its own."""
+    operator_wrench(P, S, p_OH, R_OH, ro, vel6)
+    operator_intent(P, S, S[OS_T])
+    I, F, T_, dt = OS_I, OS_F, OS_TMP, P[OP_DT]
+    for i in range(3):
+        acc = (P[OP_KA] * (S[I + I_P + i] - S[OS_PH + i])
+               + P[OP_DA] * (S[I + I_V + i] - S[OS_VH + i]) + P[OP_FF + i] - S[F + i]) / P[OP_MH]
+        S[OS_VH + i] += acc * dt
+        S[OS_PH + i] += S[OS_VH + i] * dt
+    mmt(S, I + I_R, S, OS_RH, S, T_)
+    e0, e1, e2 = so3_log(S, T_)
+    e = (e0, e1, e2)
+    for i in range(3):
+        al = (P[OP_KW] * e[i] + P[OP_DW] * (S[I + I_W + i] - S[OS_WH + i])
+              - S[F + 3 + i]) / P[OP_IH]
+        S[OS_WH + i] += al * dt
+    so3_exp(S[OS_WH] * dt, S[OS_WH + 1] * dt, S[OS_WH + 2] * dt, S, T_)
+    for i in range(9):
+        S[T_ + 9 + i] = S[OS_RH + i]
+    mm(S, T_, S, T_ + 9, S, OS_RH)
     S[OS_T] += dt
-    return fx, fy, nz
 
 
 # ---------------------------------------------------------------- the F/T sensor

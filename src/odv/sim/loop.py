@@ -18,7 +18,7 @@ Three evaluation shortcuts, all exact (the same MuJoCo computations):
 * for the same reason H's velocity at the first substep is the one the end of the previous
   period evaluated.
 
-The operator's hand (a planar hand: grip force in the horizontal plane and a torque about Z_O),
+The operator's hand (a 6-DOF hand impedance gripping the object at H),
 the F/T sensor and the encoders are the kernels of :mod:`odv.sim.kernels`, on the arrays the
 blocks of :mod:`odv.sim.operator` and :mod:`odv.sim.sensors` own (``P``, ``S``; the sensor's
 noise drawn beforehand from its seeded generator, ``ForceTorqueSensor.draw_noise``). This
@@ -37,7 +37,7 @@ from numba import njit
 
 from odv.robot.ccall import ccall
 from odv.sim import kernels as K
-from odv.spatial.kernel import cross, mm, mtv
+from odv.spatial.kernel import cross, mm, mtv, mv, quat_of
 from odv.virtual.kernel import S_R, S_Y, vim_step
 
 # ---------------------------------------------------------------- integer parameters IP
@@ -50,7 +50,8 @@ F_H, F_MAX_QD, F_MAX_ERR = range(3)
 F_R_EB = 3  # R_EB, row-major
 F_P_BH_B = 12  # H from B, in B
 F_ACT_ALPHA = 15  # the drive's low-pass gain per physics step, 1 - exp(-2 pi f_c h) (0: none)
-F_SIZE = 16
+F_R_BH = 16  # H's axes in B, row-major
+F_SIZE = 25
 # ---------------------------------------------------------------- plant state PS
 PS_TIME, PS_PHI, PS_FIRST_SKIP, PS_PORT_ENERGY, PS_TAU_HEAD = range(5)
 PS_HEAD_SIZE = 5
@@ -93,18 +94,16 @@ def _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, adv
     if fresh:  # [w; v] of site H in world axes
         ccall(IP[I_OBJVEL], (IP[I_M], IP[I_D], np.int32(6), np.int32(iH), vel6.ctypes.data,
                              np.int32(0)))
-    pH0, pH1, pH2 = site_xpos[iH, 0], site_xpos[iH, 1], site_xpos[iH, 2]
-    phi = PS[PS_PHI]
     if advance:
-        fx, fy, nz = K.operator_step(OP, OS, pH0, pH1, vel6[3], vel6[4], phi, vel6[2])
+        K.operator_step(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
     else:
-        fx, fy, nz = K.operator_wrench(OP, OS, pH0, pH1, vel6[3], vel6[4], phi, vel6[2])
-    fz = OS[K.OS_F + 2]
-    r0, r1, r2 = pH0 - xipos[b, 0], pH1 - xipos[b, 1], pH2 - xipos[b, 2]
-    xfrc[b, 0], xfrc[b, 1], xfrc[b, 2] = fx, fy, fz
-    xfrc[b, 3] = OS[K.OS_F + 3] + (r1 * fz - r2 * fy)
-    xfrc[b, 4] = OS[K.OS_F + 4] + (r2 * fx - r0 * fz)
-    xfrc[b, 5] = nz + (r0 * fy - r1 * fx)
+        K.operator_wrench(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
+    F = K.OS_F
+    f0, f1, f2 = OS[F], OS[F + 1], OS[F + 2]
+    c0, c1, c2 = cross(site_xpos[iH, 0] - xipos[b, 0], site_xpos[iH, 1] - xipos[b, 1],
+                       site_xpos[iH, 2] - xipos[b, 2], f0, f1, f2)
+    xfrc[b, 0], xfrc[b, 1], xfrc[b, 2] = f0, f1, f2
+    xfrc[b, 3], xfrc[b, 4], xfrc[b, 5] = OS[F + 3] + c0, OS[F + 4] + c1, OS[F + 5] + c2
 
 
 # ---------------------------------------------------------------- one control period
@@ -215,13 +214,14 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
         u = CO[4]  # the observer's inputs: B's body twist
         for i in range(6):
             L[cols[19] + i] = W[u + i]
-        # eq. (25), corrected: the estimate moved from B to H (R_BH = I)
+        # eq. (25), corrected: the estimate moved from B to H, in H's axes
         Fb = CO[2]
         g0, g1, g2 = W[Fb], W[Fb + 1], W[Fb + 2]
         c0, c1, c2 = cross(-FP[F_P_BH_B], -FP[F_P_BH_B + 1], -FP[F_P_BH_B + 2], g0, g1, g2)
         o = cols[20]
-        L[o], L[o + 1], L[o + 2] = g0, g1, g2
-        L[o + 3], L[o + 4], L[o + 5] = W[Fb + 3] + c0, W[Fb + 4] + c1, W[Fb + 5] + c2
+        L[o], L[o + 1], L[o + 2] = mtv(FP, F_R_BH, g0, g1, g2)
+        L[o + 3], L[o + 4], L[o + 5] = mtv(FP, F_R_BH, W[Fb + 3] + c0, W[Fb + 4] + c1,
+                                           W[Fb + 5] + c2)
         f0, f1, f2 = mtv(sx, 9 * iH, OS[K.OS_F], OS[K.OS_F + 1], OS[K.OS_F + 2])
         n0, n1, n2 = mtv(sx, 9 * iH, OS[K.OS_F + 3], OS[K.OS_F + 4], OS[K.OS_F + 5])
         o = cols[21]
@@ -233,6 +233,12 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
         L[cols[25]], L[cols[26]], L[cols[27]] = W[g], W[g + 1], W[g + 2]
         L[cols[28]] = energy
         L[cols[29]] = PS[PS_PORT_ENERGY]
+        o = cols[30]
+        L[o], L[o + 1], L[o + 2], L[o + 3] = quat_of(sx, 9 * iE)
+        o = cols[31]
+        L[o], L[o + 1], L[o + 2], L[o + 3] = quat_of(W, Rr)
+        o = cols[32]
+        L[o], L[o + 1], L[o + 2], L[o + 3] = quat_of(sx, 9 * iH)
     # divergence: reported as a result, never raised
     for i in range(qpos.shape[0]):
         if not math.isfinite(qpos[i]):
@@ -257,49 +263,48 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
 
 # ---------------------------------------------------------------- the ideal object
 @njit(cache=True)
-def ideal_loop(Pv, Sv, OP, OS, G, substeps, ctrl_dt, phi0, out_t, out_p, out_phi):
+def ideal_loop(Pv, Sv, OP, OS, G, substeps, ctrl_dt, phi0, out_t, out_p, out_q, out_phi):
     """The operator handling the ideal virtual object directly (no robot, no sensor): the
     hand (the operator's arrays OP, OS) and the VIM (Pv, Sv at the physics rate) stepped
-    together; one output row per control period: time, H's (x, y) and the heading of the
-    frame E fixed in G.
+    together; one output row per control period: time, H's position and orientation (the
+    quaternion of R_OH = R_OG, w >= 0) and the heading about Z_O of the frame E fixed in G.
 
-    G: p_GH_G (3) then R_GE row-major (9)."""
+    G: p_GH_G (3) then R_GE row-major (9); H has G's axes."""
     F = np.zeros(6)
+    p_OH = np.zeros(3)
+    vel6 = np.zeros(6)
     r0, r1, r2 = G[0], G[1], G[2]
-    phi_prev = phi0
+    fo = K.OS_F
+    phi = phi0
     for k in range(out_t.shape[0]):
         for _ in range(substeps):
-            pH0, pH1, vH0, vH1, wz, phi_now = _point_H(Sv, S_Y, S_R, r0, r1, r2, G, phi_prev)
-            fx, fy, nz = K.operator_step(OP, OS, pH0, pH1, vH0, vH1, phi_now, wz)
+            _point_H(Sv, r0, r1, r2, p_OH, vel6)
+            K.operator_step(OP, OS, p_OH, Sv, S_R, vel6)
             # the grip wrench at H in O, moved to G in G: f_G = R_GO f, n_G = R_GO n + r x f_G
-            f0, f1, f2 = mtv(Sv, S_R, fx, fy, OS[K.OS_F + 2])
-            n0, n1, n2 = mtv(Sv, S_R, OS[K.OS_F + 3], OS[K.OS_F + 4], nz)
+            f0, f1, f2 = mtv(Sv, S_R, OS[fo], OS[fo + 1], OS[fo + 2])
+            n0, n1, n2 = mtv(Sv, S_R, OS[fo + 3], OS[fo + 4], OS[fo + 5])
             c0, c1, c2 = cross(r0, r1, r2, f0, f1, f2)
             F[0], F[1], F[2], F[3], F[4], F[5] = f0, f1, f2, n0 + c0, n1 + c1, n2 + c2
             vim_step(Pv, Sv, F, 0)
-            phi_prev = phi_now
-        pH0, pH1, _, _, _, phi = _point_H(Sv, S_Y, S_R, r0, r1, r2, G, phi_prev)
+        _point_H(Sv, r0, r1, r2, p_OH, vel6)
         out_t[k] = (k + 1) * ctrl_dt
-        out_p[k, 0], out_p[k, 1] = pH0, pH1
+        out_p[k, 0], out_p[k, 1], out_p[k, 2] = p_OH[0], p_OH[1], p_OH[2]
+        out_q[k, 0], out_q[k, 1], out_q[k, 2], out_q[k, 3] = quat_of(Sv, S_R)
+        # X axis of E = R_OG (first column of R_GE)
+        x0, x1, _ = mv(Sv, S_R, G[3], G[6], G[9])
+        phi = _unwrap(math.atan2(x1, x0), phi)
         out_phi[k] = phi
 
 
 @njit(cache=True, inline="always")
-def _point_H(Sv, y, R, r0, r1, r2, G, phi_prev):
-    """H's position and velocity (x, y), the angular rate about Z_O and the heading of E
-    (unwrapped), from the VIM's state."""
+def _point_H(Sv, r0, r1, r2, p_OH, vel6):
+    """H's position in O into p_OH and its twist [w; v] in O into vel6, from the VIM's state
+    (p_OG, v_OG_G, w_OG_G; H at p_GH_G = r)."""
+    y, R = S_Y, S_R
     v0, v1, v2 = Sv[y + 7], Sv[y + 8], Sv[y + 9]
     w0, w1, w2 = Sv[y + 10], Sv[y + 11], Sv[y + 12]
-    a0, a1, _ = (Sv[R] * r0 + Sv[R + 1] * r1 + Sv[R + 2] * r2,
-                 Sv[R + 3] * r0 + Sv[R + 4] * r1 + Sv[R + 5] * r2, 0.0)
+    a0, a1, a2 = mv(Sv, R, r0, r1, r2)
+    p_OH[0], p_OH[1], p_OH[2] = Sv[y] + a0, Sv[y + 1] + a1, Sv[y + 2] + a2
     c0, c1, c2 = cross(w0, w1, w2, r0, r1, r2)
-    u0, u1, u2 = v0 + c0, v1 + c1, v2 + c2
-    vx = Sv[R] * u0 + Sv[R + 1] * u1 + Sv[R + 2] * u2
-    vy = Sv[R + 3] * u0 + Sv[R + 4] * u1 + Sv[R + 5] * u2
-    wz = Sv[R + 6] * w0 + Sv[R + 7] * w1 + Sv[R + 8] * w2
-    # X axis of E = R_OG R_GE e_x: (R_OG (first column of R_GE))
-    g = 3
-    x0 = Sv[R] * G[g] + Sv[R + 1] * G[g + 3] + Sv[R + 2] * G[g + 6]
-    x1 = Sv[R + 3] * G[g] + Sv[R + 4] * G[g + 3] + Sv[R + 5] * G[g + 6]
-    phi = _unwrap(math.atan2(x1, x0), phi_prev)
-    return Sv[y] + a0, Sv[y + 1] + a1, vx, vy, wz, phi
+    vel6[3], vel6[4], vel6[5] = mv(Sv, R, v0 + c0, v1 + c1, v2 + c2)
+    vel6[0], vel6[1], vel6[2] = mv(Sv, R, w0, w1, w2)

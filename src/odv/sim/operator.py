@@ -1,19 +1,26 @@
-"""The simulated person: a hand with arm impedance, gripping the object at H.
+"""The simulated person: a hand with arm impedance, gripping the object at H, in 3-D.
 
-Model (planar, in O's horizontal plane; docs/testbed_model.md has the literature values):
+Model (docs/testbed_model.md has the literature values):
 
-* the hand is a point mass ``m_h`` with a yaw inertia ``I_h`` and state (p_h, v_h, psi_h, r_h);
-* the arm pulls it toward the *intended* motion (p_i, psi_i) through an endpoint impedance
-      m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) - f_g
-      I_h dr_h/dt = k_w (psi_i - psi_h) + d_w (r_i - r_h) - n_g
+* the hand is a rigid body of mass ``m_h`` and isotropic rotational inertia ``I_h``, with
+  pose (p_h, R_Oh) and twist (v_h, w_h) in O;
+* the arm pulls it toward the *intended* pose (p_i, R_Oi) through an endpoint impedance
+      m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) + f_ff - f_g
+      I_h dw_h/dt = k_w log(R_Oi R_Oh^T) + d_w (w_i - w_h) - n_g
 * the hand holds the object at H through a stiff grip (skin and palm compliance)
-      f_g = K_g (p_h - p_H) + D_g (v_h - v_H),   n_g = k_g (psi_h - phi) + d_g (r_h - phid)
-  which is the operator's true wrench on the object at H: F_a = [f_g, 0; 0, 0, n_g] in O.
+      f_g = K_g (p_h - p_H) + D_g (v_h - v_H),   n_g = k_g log(R_Oh R_OH^T) + d_g (w_h - w_H)
+  which is the operator's true wrench on the object at H: F_a = [f_g; n_g] in O.
 
-The intent is a sequence of minimum-jerk point-to-point moves (Flash & Hogan 1985) of H's
-position and of the object's heading. The hand is integrated by semi-implicit Euler at the
-physics rate, inside the plant's substep loop, so it reacts to how the object moves. The
-operator carries no weight (f_z = 0) and applies no moment about horizontal axes.
+The intent is a sequence of minimum-jerk moves (Flash & Hogan 1985) of H's position and of
+the grip's orientation (each rotation about a fixed axis, so the angular velocity is that axis
+times the profile's rate). The hand is integrated by semi-implicit Euler at the physics rate,
+inside the plant's substep loop, so it reacts to how the object moves. The hand's own weight
+is the person's to carry; gravity acts on the real object, and what the robot does not carry
+of it, the operator's arm does: through its stiffness, and through ``feedforward_force``
+f_ff, the force a person sets up to hold the weight they expect (E3: the virtual box's).
+
+On the planar SCARA the object only translates in the horizontal plane and turns about Z_O:
+the grip's other components then stay zero and the model is the paper's planar hand.
 
 The arithmetic is that of odv.sim.kernels: :class:`Operator` holds its arrays and calls it, and
 the compiled plant (odv.sim.loop) runs the same kernels on them.
@@ -30,10 +37,13 @@ from numpy.typing import ArrayLike, NDArray
 from odv import validation as val
 from odv.errors import ParameterError
 from odv.sim import kernels as K
+from odv.spatial.rotation import so3_exp, so3_log
 
 Array = NDArray[np.float64]
 
 FRAMES = ("O", "H0")
+#: the largest rotation of one move: a move turns about one axis by less than half a turn
+MAX_MOVE_ANGLE = 0.9 * math.pi
 
 
 def min_jerk(tau: float) -> tuple[float, float, float]:
@@ -47,72 +57,102 @@ def min_jerk(tau: float) -> tuple[float, float, float]:
 class OperatorParams:
     """Hand impedance, grip and intent. SI units; defaults documented in testbed_model.md.
 
-    ``waypoints`` is a sequence of (t, a, b, dpsi): at time t (s, strictly increasing, > 0)
-    the intended grip point is displaced by (a, b) m from its initial position and the
-    intended heading by dpsi rad (about Z_O, counter-clockwise from above). Each move starts
-    at the previous waypoint (the first at (0, 0, 0, 0)) and follows a minimum-jerk profile;
-    after the last the intent holds. With ``frame = "O"``, (a, b) are along (X_O, Y_O); with
-    ``frame = "H0"``, along (Y_H, Z_H) of the initial H frame (for E1: b is along Z_B).
-    With ``pivot`` (an (a, b) offset from the initial H, in the same frame) the intent is a
-    rigid turn of the grip about the pivot by dpsi (the waypoints' (a, b) must then be 0), so
-    the grip point moves on a circle (E2: the pivot is C, (0, -l_h) in H0).
+    ``waypoints`` is a sequence of rows; at each row's time t (s, strictly increasing, > 0)
+    the intent reaches the pose the row gives, relative to the grip pose at the start:
+
+    * 7 values (t, dx, dy, dz, rx, ry, rz): the grip point displaced by (dx, dy, dz) m and the
+      grip turned by the rotation vector (rx, ry, rz) rad, both along the axes of ``frame``;
+    * 4 values (t, a, b, dpsi), the planar shorthand: with ``frame = "O"``, (a, b) along
+      (X_O, Y_O); with ``frame = "H0"``, along (Y_H, Z_H) of the initial H frame (for E1: b is
+      along Z_B); the grip turned by dpsi about Z_O (counter-clockwise from above).
+
+    Each move starts at the previous row (the first at the start pose), follows a minimum-jerk
+    profile and turns about one axis by less than 0.9 pi; after the last row the intent holds.
+    ``frame = "O"``: the world's axes; ``"H0"``: the axes of H at the start. With ``pivot`` (an
+    offset from the initial H, 3 values in the frame's axes, or 2 as (Y_H, Z_H) / (X_O, Y_O) in
+    the planar shorthand) the intent is a rigid turn of the grip about the pivot (the rows'
+    displacements must then be 0), so the grip point moves on a circle (E2: the pivot is C).
+    ``feedforward_force`` (N, in O): a constant force the arm adds to its impedance.
     """
 
     hand_mass: float = 1.5
     arm_stiffness: float = 400.0
     arm_damping: float = 20.0
-    hand_yaw_inertia: float = 4.0e-3
+    hand_inertia: float = 4.0e-3
     wrist_stiffness: float = 3.0
     wrist_damping: float = 0.05
     grip_stiffness: float = 3000.0
     grip_damping: float = 30.0
     grip_torsional_stiffness: float = 20.0
     grip_torsional_damping: float = 0.2
-    waypoints: tuple[tuple[float, float, float, float], ...] = ()
+    waypoints: tuple[tuple[float, ...], ...] = ()
     frame: str = "O"
-    pivot: tuple[float, float] | None = None
+    pivot: tuple[float, ...] | None = None
+    feedforward_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _wp: Array = field(init=False, repr=False, compare=False)
+    _planar_turn: bool = field(init=False, repr=False, compare=False, default=False)
 
     def __post_init__(self) -> None:
-        for name in (
-            "hand_mass",
-            "hand_yaw_inertia",
-            "grip_stiffness",
-            "grip_torsional_stiffness",
-        ):
+        for name in ("hand_mass", "hand_inertia", "grip_stiffness", "grip_torsional_stiffness"):
             object.__setattr__(self, name, val.positive(name, getattr(self, name)))
-        for name in (
-            "arm_stiffness",
-            "arm_damping",
-            "wrist_stiffness",
-            "wrist_damping",
-            "grip_damping",
-            "grip_torsional_damping",
-        ):
+        for name in ("arm_stiffness", "arm_damping", "wrist_stiffness", "wrist_damping",
+                     "grip_damping", "grip_torsional_damping"):
             object.__setattr__(self, name, val.nonnegative(name, getattr(self, name)))
         val.one_of("frame", self.frame, FRAMES)
-        wp = np.array(self.waypoints, dtype=float).reshape(-1, 4) if self.waypoints else None
-        if wp is None:
-            wp = np.zeros((0, 4))
-        wp = val.finite_array("waypoints", wp, (wp.shape[0], 4))
+        ff = val.finite_array("feedforward_force", self.feedforward_force, (3,))
+        object.__setattr__(self, "feedforward_force", tuple(map(float, ff)))
+        rows = [tuple(r) if isinstance(r, list | tuple) else (r,) for r in self.waypoints]
+        widths = {len(r) for r in rows}
+        if len(widths) > 1 or widths - {4, 7}:
+            raise ParameterError("waypoints", "rows must all have 4 values (t, a, b, dpsi) or "
+                                 "all 7 (t, dx, dy, dz, rx, ry, rz)", self.waypoints)
+        planar = widths == {4}
+        wp = val.finite_array("waypoints", np.array(rows, dtype=float).reshape(len(rows), -1),
+                              (len(rows), 4 if planar else 7)) if rows else np.zeros((0, 7))
         t = np.concatenate([[0.0], wp[:, 0]])
         if np.any(np.diff(t) <= 0.0):
             raise ParameterError(
                 "waypoints", "times must be > 0 and strictly increasing", self.waypoints
             )
         object.__setattr__(self, "waypoints", tuple(tuple(map(float, w)) for w in wp))
+        if planar:  # (t, a, b, dpsi) -> (t, d, r) in the frame's axes, dpsi about Z_O
+            d = (np.c_[np.zeros(len(wp)), wp[:, 1:3]] if self.frame == "H0"
+                 else np.c_[wp[:, 1:3], np.zeros(len(wp))])
+            wp = np.c_[wp[:, :1], d, np.zeros((len(wp), 2)), wp[:, 3]]
+            object.__setattr__(self, "_planar_turn", True)
+        else:
+            object.__setattr__(self, "_planar_turn", False)
         object.__setattr__(self, "_wp", wp)
+        rot = np.vstack([np.zeros(3), wp[:, 4:7]])
+        for k in range(len(wp)):
+            step = so3_log(so3_exp(rot[k + 1]) @ so3_exp(rot[k]).T)
+            if np.linalg.norm(step) > MAX_MOVE_ANGLE:
+                raise ParameterError("waypoints", f"row {k + 1} turns more than 0.9 pi rad from "
+                                     "the previous one (split the move)", self.waypoints[k])
         if self.pivot is not None:
-            piv = val.finite_array("pivot", self.pivot, (2,))
-            object.__setattr__(self, "pivot", (float(piv[0]), float(piv[1])))
-            if np.any(wp[:, 1:3] != 0.0):
+            piv = np.asarray(self.pivot, dtype=float).ravel()
+            if piv.size not in (2, 3):
+                raise ParameterError("pivot", "must have 2 (planar) or 3 values", self.pivot)
+            piv = val.finite_array("pivot", piv, (piv.size,))
+            object.__setattr__(self, "pivot", tuple(map(float, piv)))
+            if np.any(wp[:, 1:4] != 0.0):
                 raise ParameterError(
                     "waypoints",
-                    "with a pivot, (a, b) must be 0 (the grip turns with dpsi)",
+                    "with a pivot, the displacements must be 0 (the grip turns)",
                     self.waypoints,
                 )
-            if piv[0] == 0.0 and piv[1] == 0.0:
+            if not np.any(piv):
                 raise ParameterError("pivot", "must differ from the initial grip point", piv)
+
+    @property
+    def pivot_3d(self) -> Array | None:
+        """The pivot's offset from the initial H along the frame's axes (3,), or None."""
+        if self.pivot is None:
+            return None
+        piv = np.asarray(self.pivot, dtype=float)
+        if piv.size == 3:
+            return piv
+        return np.array([0.0, *piv]) if self.frame == "H0" else np.array([*piv, 0.0])
 
     # -- derived numbers used by docs and tests
     @property
@@ -126,48 +166,56 @@ class OperatorParams:
 
 
 class Operator:
-    """Hand block: ``step(p_OH, v_OH_O, phi, phid) -> F_a`` (6,) at H in O, every ``dt``.
+    """Hand block: ``step(p_OH, R_OH, v_OH_O, w_OH_O) -> F_a`` (6,) at H in O, every ``dt``.
 
     ``dt`` is the physics timestep (the plant calls it once per substep). The block owns the
-    arrays of odv.sim.kernels: ``P`` (the parameters, the intent's frame set by :meth:`reset`
-    and the waypoints) and ``S`` (the hand's state and the last grip wrench); its methods call
-    the kernels, which the compiled plant (odv.sim.loop) runs on the same arrays.
+    arrays of odv.sim.kernels: ``P`` (the parameters, the grip pose set by :meth:`reset` and
+    the waypoints resolved in O) and ``S`` (the hand's state and the last grip wrench); its
+    methods call the kernels, which the compiled plant (odv.sim.loop) runs on the same arrays.
     """
 
     def __init__(self, params: OperatorParams, dt: float) -> None:
         self.params = params
         self.dt = val.positive("dt", dt, "s")
         p = params
-        self.P = np.zeros(K.OP_WP + params._wp.size)
+        self.P = np.zeros(K.OP_WP + K.OP_WP_SIZE * len(params._wp))
         self.P[K.OP_MH:K.OP_DGT + 1] = (
-            p.hand_mass, p.arm_stiffness, p.arm_damping, p.hand_yaw_inertia, p.wrist_stiffness,
+            p.hand_mass, p.arm_stiffness, p.arm_damping, p.hand_inertia, p.wrist_stiffness,
             p.wrist_damping, p.grip_stiffness, p.grip_damping, p.grip_torsional_stiffness,
             p.grip_torsional_damping)
         self.P[K.OP_DT] = self.dt
-        self.P[K.OP_AXES:K.OP_AXES + 4] = np.eye(2).ravel()
-        self.P[K.OP_WP:] = params._wp.ravel()
+        self.P[K.OP_FF:K.OP_FF + 3] = p.feedforward_force
         self.S = np.zeros(K.OS_SIZE)
+        self._vel6 = np.zeros(6)
+        self.reset(np.zeros(3), np.eye(3))
 
-    def reset(self, p_OH: ArrayLike, phi_H: float) -> None:
-        """Start gripping at H (position in O) with the object's heading ``phi_H``, at rest."""
-        p = np.asarray(p_OH, dtype=float)
-        P, S = self.P, self.S
-        origin = p[:2].copy()
-        if self.params.frame == "H0":
-            # Y_H = (cos phi, sin phi), Z_H = (sin phi, -cos phi) for the object of frames.md
-            c, s = math.cos(phi_H), math.sin(phi_H)
-            axes = np.array([[c, s], [s, -c]])
-        else:
-            axes = np.eye(2)
-        P[K.OP_ORIGIN:K.OP_ORIGIN + 2] = origin
-        P[K.OP_AXES:K.OP_AXES + 4] = axes.ravel()
-        P[K.OP_PSI0] = float(phi_H)
-        if self.params.pivot is not None:
-            P[K.OP_PIVOT] = 1.0
-            P[K.OP_PIV:K.OP_PIV + 2] = origin + axes @ np.asarray(self.params.pivot)
+    def reset(self, p_OH: ArrayLike, R_OH: ArrayLike) -> None:
+        """Start gripping at H (position ``p_OH`` in O, orientation ``R_OH``), at rest: the
+        waypoints are resolved in O from this pose."""
+        p0 = val.finite_array("p_OH", p_OH, (3,))
+        R0 = val.finite_array("R_OH", R_OH, (3, 3))
+        P, S, prm = self.P, self.S, self.params
+        A = R0 if prm.frame == "H0" else np.eye(3)
+        P[K.OP_ORIGIN:K.OP_ORIGIN + 3] = p0
+        P[K.OP_R0:K.OP_R0 + 9] = R0.ravel()
+        piv = prm.pivot_3d
+        P[K.OP_PIVOT] = 0.0 if piv is None else 1.0
+        P[K.OP_PIV:K.OP_PIV + 3] = 0.0 if piv is None else p0 + A @ piv
+        R_prev = np.eye(3)
+        for k, row in enumerate(prm._wp):
+            o = K.OP_WP + K.OP_WP_SIZE * k
+            # the planar shorthand turns about Z_O whatever the frame
+            r = row[4:7] if prm._planar_turn else A @ row[4:7]
+            R_k = so3_exp(r)
+            P[o + K.WP_T] = row[0]
+            P[o + K.WP_D:o + K.WP_D + 3] = A @ row[1:4]
+            P[o + K.WP_R:o + K.WP_R + 9] = R_k.ravel()
+            P[o + K.WP_A:o + K.WP_A + 3] = so3_log(R_k @ R_prev.T)
+            R_prev = R_k
         S[:] = 0.0
-        S[K.OS_PH:K.OS_PH + 2] = origin
-        S[K.OS_PSI] = P[K.OP_PSI0]
+        S[K.OS_PH:K.OS_PH + 3] = p0
+        S[K.OS_RH:K.OS_RH + 9] = R0.ravel()
+        self.wrench(p0, R0, np.zeros(3), np.zeros(3))
 
     # ------------------------------------------------------------------ state
     @property
@@ -177,57 +225,57 @@ class Operator:
 
     @property
     def p_h(self) -> Array:
-        """The hand's position (x, y) in O, m (a view)."""
-        return self.S[K.OS_PH:K.OS_PH + 2]
+        """The hand's position in O, m (a view)."""
+        return self.S[K.OS_PH:K.OS_PH + 3]
 
     @property
     def v_h(self) -> Array:
-        """The hand's velocity (x, y) in O, m/s (a view)."""
-        return self.S[K.OS_VH:K.OS_VH + 2]
+        """The hand's velocity in O, m/s (a view)."""
+        return self.S[K.OS_VH:K.OS_VH + 3]
 
     @property
-    def psi_h(self) -> float:
-        """The hand's heading about Z_O (rad)."""
-        return float(self.S[K.OS_PSI])
+    def R_Oh(self) -> Array:
+        """The hand's orientation in O (a copy)."""
+        return self.S[K.OS_RH:K.OS_RH + 9].reshape(3, 3).copy()
 
     @property
-    def r_h(self) -> float:
-        """The hand's yaw rate (rad/s)."""
-        return float(self.S[K.OS_R])
+    def w_h(self) -> Array:
+        """The hand's angular velocity in O, rad/s (a view)."""
+        return self.S[K.OS_WH:K.OS_WH + 3]
 
     # ------------------------------------------------------------------ intent
-    def intent(self, t: float) -> tuple[Array, Array, Array, float, float, float]:
-        """Intended (p_i, v_i, a_i) of the grip point in O and (psi_i, r_i, rdot_i) at t."""
-        x, y, vx, vy, ax, ay, psi, r, rd = K.operator_intent(self.P, float(t))
-        return np.array([x, y]), np.array([vx, vy]), np.array([ax, ay]), psi, r, rd
+    def intent(self, t: float) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """Intended (p_i, v_i, a_i) of the grip point in O and (R_Oi, w_i, dw_i/dt) at t
+        (copies; evaluating the intent does not change the hand's state)."""
+        tmp = self.S.copy()
+        K.operator_intent(self.P, tmp, float(t))
+        i = tmp[K.OS_I:K.OS_I + 24]
+        return (i[K.I_P:K.I_P + 3], i[K.I_V:K.I_V + 3], i[K.I_A:K.I_A + 3],
+                i[K.I_R:K.I_R + 9].reshape(3, 3), i[K.I_W:K.I_W + 3], i[K.I_DW:K.I_DW + 3])
 
     # ------------------------------------------------------------------ step
-    def wrench(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
+    def _twist(self, v_OH_O: ArrayLike, w_OH_O: ArrayLike) -> Array:
+        self._vel6[:3] = w_OH_O
+        self._vel6[3:] = v_OH_O
+        return self._vel6
+
+    def wrench(self, p_OH: ArrayLike, R_OH: ArrayLike, v_OH_O: ArrayLike,
+               w_OH_O: ArrayLike) -> Array:
         """The grip wrench on the object at H, [f; n] in O (N, N m), without advancing.
 
-        ``p_OH``, ``v_OH_O``: position and velocity of the object's point H in O (only x, y
-        are used); ``phi_H``, ``phid_H``: the object's heading about Z_O and its rate.
-        Returns a view of the block's state (copy it to keep it).
+        ``p_OH``, ``R_OH``: the pose of the object's frame H in O; ``v_OH_O``, ``w_OH_O``: its
+        velocity and angular velocity in O. Returns a view of the block's state (copy it to
+        keep it).
         """
-        K.operator_wrench(self.P, self.S, float(p_OH[0]), float(p_OH[1]), float(v_OH_O[0]),
-                          float(v_OH_O[1]), float(phi_H), float(phid_H))
+        K.operator_wrench(self.P, self.S, np.asarray(p_OH, dtype=float),
+                          np.ascontiguousarray(R_OH, dtype=float).reshape(-1), 0,
+                          self._twist(v_OH_O, w_OH_O))
         return self.S[K.OS_F:K.OS_F + 6]
 
-    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array:
+    def step(self, p_OH: ArrayLike, R_OH: ArrayLike, v_OH_O: ArrayLike,
+             w_OH_O: ArrayLike) -> Array:
         """:meth:`wrench` at the current state, then advance the hand by ``dt``."""
-        K.operator_step(self.P, self.S, float(p_OH[0]), float(p_OH[1]), float(v_OH_O[0]),
-                        float(v_OH_O[1]), float(phi_H), float(phid_H))
+        K.operator_step(self.P, self.S, np.asarray(p_OH, dtype=float),
+                        np.ascontiguousarray(R_OH, dtype=float).reshape(-1), 0,
+                        self._twist(v_OH_O, w_OH_O))
         return self.S[K.OS_F:K.OS_F + 6]
-
-    def snapshot(self) -> dict[str, float]:
-        """Read-only view of the hand's state for logging."""
-        p_i, _, _, psi_i, _, _ = self.intent(self.t)
-        return {
-            "t": self.t,
-            "x_hand": float(self.p_h[0]),
-            "y_hand": float(self.p_h[1]),
-            "psi_hand": self.psi_h,
-            "x_intent": float(p_i[0]),
-            "y_intent": float(p_i[1]),
-            "psi_intent": psi_i,
-        }

@@ -42,11 +42,11 @@ SITES = ("E", "B", "H", "G")
 class GripOperator(Protocol):
     """What the plant needs from an operator block (odv.sim.operator.Operator)."""
 
-    def reset(self, p_OH: ArrayLike, phi_H: float) -> None: ...
+    def reset(self, p_OH: ArrayLike, R_OH: ArrayLike) -> None: ...
 
-    def step(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
+    def step(self, p_OH: Array, R_OH: Array, v_OH_O: Array, w_OH_O: Array) -> Array: ...
 
-    def wrench(self, p_OH: Array, v_OH_O: Array, phi_H: float, phid_H: float) -> Array: ...
+    def wrench(self, p_OH: Array, R_OH: Array, v_OH_O: Array, w_OH_O: Array) -> Array: ...
 
 
 def _with_flange(path: str, testbed: TestbedParams) -> mujoco.MjModel:
@@ -151,7 +151,7 @@ class Plant:
         mujoco.mj_forward(self.model, self.data)
         self._phi = heading(self.data.site_xmat[self._site["E"]].reshape(3, 3))
         if self._operator is not None:
-            self._operator.reset(self.site_position("H"), self.phi_E)
+            self._operator.reset(self.site_position("H"), self.site_pose("H")[0])
 
     def hold_still(self) -> Array:
         """Set the motor torques to the plant's own gravity (and bias) torques at the current
@@ -167,12 +167,12 @@ class Plant:
     def set_operator(self, operator: GripOperator | None) -> None:
         """Attach an operator block (called every substep) or detach it with ``None``.
 
-        The operator is reset to the current grip pose (H's position, the object's heading).
+        The operator is reset to the current grip pose (H's position and orientation).
         While attached, :meth:`set_operator_wrench` is ignored.
         """
         self._operator = operator
         if operator is not None:
-            operator.reset(self.site_position("H"), self.phi_E)
+            operator.reset(self.site_position("H"), self.site_pose("H")[0])
 
     def set_torque(self, tau: ArrayLike) -> None:
         """Motor torques (N m) for the next substeps; MuJoCo clips them to ``tau_limit``."""
@@ -276,7 +276,7 @@ class Plant:
         if self._operator is not None:
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, iH, self._vel6, 0)
             # mj_objectVelocity returns [w; v] in world axes
-            args = (p_OH, self._vel6[3:6], self.phi_E, float(self._vel6[2]))
+            args = (p_OH, d.site_xmat[iH], self._vel6[3:6], self._vel6[0:3])
             if advance:
                 self._F_a_O[:] = self._operator.step(*args)
             else:

@@ -3,6 +3,8 @@ flat array, vectors are three scalars (no temporary arrays in a control cycle)."
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 
@@ -44,3 +46,67 @@ def mtm(A, a, B, b, C, c):
         for j in range(3):
             C[c + 3 * i + j] = (A[a + i] * B[b + j] + A[a + 3 + i] * B[b + 3 + j]
                                 + A[a + 6 + i] * B[b + 6 + j])
+
+
+@njit(cache=True, inline="always")
+def mmt(A, a, B, b, C, c):
+    """C = A B^T (each row-major 3x3 at its offset; C may not alias A or B)."""
+    for i in range(3):
+        for j in range(3):
+            C[c + 3 * i + j] = (A[a + 3 * i] * B[b + 3 * j] + A[a + 3 * i + 1] * B[b + 3 * j + 1]
+                                + A[a + 3 * i + 2] * B[b + 3 * j + 2])
+
+
+@njit(cache=True, inline="always")
+def so3_exp(w0, w1, w2, R, o):
+    """R[o:o+9] = exp([w x]), the rotation by |w| rad about w / |w| (Rodrigues; series near 0)."""
+    th2 = w0 * w0 + w1 * w1 + w2 * w2
+    if th2 < 1e-12:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    R[o] = 1.0 - b * (w1 * w1 + w2 * w2)
+    R[o + 1] = b * w0 * w1 - a * w2
+    R[o + 2] = b * w0 * w2 + a * w1
+    R[o + 3] = b * w0 * w1 + a * w2
+    R[o + 4] = 1.0 - b * (w0 * w0 + w2 * w2)
+    R[o + 5] = b * w1 * w2 - a * w0
+    R[o + 6] = b * w0 * w2 - a * w1
+    R[o + 7] = b * w1 * w2 + a * w0
+    R[o + 8] = 1.0 - b * (w0 * w0 + w1 * w1)
+
+
+@njit(cache=True, inline="always")
+def quat_of(R, o):
+    """The unit quaternion (w, x, y, z), w >= 0, of the rotation R[o:o+9] (Shepperd's method,
+    as odv.spatial.rotation.quat_from_R)."""
+    r00, r11, r22 = R[o], R[o + 4], R[o + 8]
+    tr = r00 + r11 + r22
+    if tr >= r00 and tr >= r11 and tr >= r22:
+        w, x, y, z = 1.0 + tr, R[o + 7] - R[o + 5], R[o + 2] - R[o + 6], R[o + 3] - R[o + 1]
+    elif r00 >= r11 and r00 >= r22:
+        w, x, y, z = (R[o + 7] - R[o + 5], 1.0 + 2.0 * r00 - tr, R[o + 1] + R[o + 3],
+                      R[o + 2] + R[o + 6])
+    elif r11 >= r22:
+        w, x, y, z = (R[o + 2] - R[o + 6], R[o + 1] + R[o + 3], 1.0 + 2.0 * r11 - tr,
+                      R[o + 5] + R[o + 7])
+    else:
+        w, x, y, z = (R[o + 3] - R[o + 1], R[o + 2] + R[o + 6], R[o + 5] + R[o + 7],
+                      1.0 + 2.0 * r22 - tr)
+    s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        s = -s
+    return w * s, x * s, y * s, z * s
+
+
+@njit(cache=True, inline="always")
+def so3_log(R, o):
+    """The rotation vector w, |w| in [0, pi], with exp([w x]) = R[o:o+9]."""
+    w, x, y, z = quat_of(R, o)
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        k = 2.0 / w
+    else:
+        k = 2.0 * math.atan2(s, w) / s
+    return k * x, k * y, k * z
