@@ -5,7 +5,9 @@
   eq. 27) against the true wrench (``nrms_raw``), and
   against the true wrench passed through the same discrete Q filters as the observer
   (``nrms_vs_filtered``: what is left once the filter's lag, a design choice, is removed);
-  nrms = rms(estimate - truth) / rms(truth).
+  nrms = rms(estimate - truth) / rms(truth); ``estimate_norm``: the same for the force and the
+  moment as vectors (rms of the error's norm over rms of the truth's norm: frame-invariant,
+  and not inflated by a component that carries almost nothing).
 * ``tracking``: E's position (m), heading about Z_O and orientation (rad, the angle of the
   rotation between E and its reference) error against the virtual reference.
 * ``fidelity``: the operator's hand on the robot-rendered object against the same operator
@@ -61,6 +63,26 @@ def filtered_truth(result: RunResult, component: str) -> np.ndarray:
     return lfilter(num, den, truth, zi=zi)[0]
 
 
+def _vector_nrms(result: RunResult) -> dict:
+    """The estimate's error as vectors, frame-invariant: rms |f_hat - Q f| / rms |f| for the
+    rendered force components and the same for the moments (nan when none is rendered)."""
+    log, out = result.log, {}
+    for kind, comps in (("force", ("fx", "fy", "fz")), ("torque", ("nx", "ny", "nz"))):
+        cs = [c for c in comps if c in result.rendered]
+        if not cs or not log.n:
+            out[kind] = {"rms_truth": float("nan"), "nrms_raw": float("nan"),
+                         "nrms_vs_filtered": float("nan")}
+            continue
+        truth = np.column_stack([log[f"F_Ba_B_true_{c}"] for c in cs])
+        hat = np.column_stack([log[f"F_Ba_B_hat_{c}"] for c in cs])
+        filt = np.column_stack([filtered_truth(result, c) for c in cs])
+        ref = np.linalg.norm(truth, axis=1)
+        out[kind] = {"rms_truth": _rms(ref),
+                     "nrms_raw": _nrms(np.linalg.norm(hat - truth, axis=1), ref),
+                     "nrms_vs_filtered": _nrms(np.linalg.norm(hat - filt, axis=1), ref)}
+    return out
+
+
 def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict:
     log = result.log
     out: dict = {"scenario": result.scenario.name, "estimator": result.scenario.observer.method}
@@ -74,6 +96,7 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
             "nrms_vs_filtered": _nrms(hat - filtered_truth(result, c), truth),
         }
     out["estimate"] = est
+    out["estimate_norm"] = _vector_nrms(result)
     dx = log["x_E"] - log["x_E_ref"]
     dy = log["y_E"] - log["y_E_ref"]
     dz = log["z_E"] - log["z_E_ref"]
