@@ -33,8 +33,8 @@ def test_flags_override_config(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv,start",
     [
-        (["--mass", "-1"], "error: --mass: mass: must be > 0 kg (got -1.0)"),
-        (["--q-zeta", "0"], "error: --q-zeta: q_zeta: must be > 0"),
+        (["--mass", "-1"], "error: --mass: mass: must be in [0.001, 10000] kg (got -1.0)"),
+        (["--q-zeta", "0"], "error: --q-zeta: q_zeta: must be in [0.001, 100]"),
         (["--phase-margin-deg", "95"], "error: --phase-margin-deg: phase_margin_deg:"),
         (["--delay-samples", "-2"], "error: --delay-samples: delay_samples: must be >= 0"),
     ],
@@ -58,7 +58,7 @@ def test_bad_value_in_config_names_file(tmp_path, capsys):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("q_zeta = -1.0\n")
     assert main(["analyze", "one-dof", "--config", str(cfg)]) == 2
-    assert capsys.readouterr().err.startswith(f"error: {cfg}: q_zeta: must be > 0")
+    assert capsys.readouterr().err.startswith(f"error: {cfg}: q_zeta: must be in [0.001, 100]")
 
 
 def test_missing_config(capsys, tmp_path):

@@ -1,8 +1,17 @@
-"""Checks used by the parameter dataclasses; each raises :class:`ParameterError` naming the rule."""
+"""Checks used by the parameter dataclasses; each raises :class:`ParameterError` naming the rule.
+
+Resource limits (:data:`LIMITS`) bound what a value costs in time or memory: a run's logged
+periods, MuJoCo substeps per control period, a sensor delay line, a grid's size. Each has the
+reason in its message; ``--limit NAME=VALUE`` raises one for a command (:func:`raised_limits`).
+A new key that costs time or memory adds an entry with :func:`limit` and checks it with
+:func:`within_limit`.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import contextlib
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, replace
 from typing import cast
 
 import numpy as np
@@ -70,6 +79,15 @@ def at_most(key: str, value: object, limit: float, unit: str = "") -> None:
                              value)
 
 
+def in_range(key: str, value: object, low: float, high: float, unit: str = "") -> float:
+    """A finite number in [low, high] (magnitudes outside are mistakes that overflow)."""
+    x = finite(key, value)
+    if not low <= x <= high:
+        raise ParameterError(key, f"must be in [{low:g}, {high:g}]{' ' + unit if unit else ''}",
+                             value)
+    return x
+
+
 def nonnegative(key: str, value: object, unit: str = "") -> float:
     x = finite(key, value)
     if x < 0.0:
@@ -134,3 +152,69 @@ def _diag(key: str, value: object) -> np.ndarray:
     M = np.diag(v)
     M.setflags(write=False)
     return M
+
+
+@dataclass(frozen=True)
+class Limit:
+    """A resource limit: ``name`` (what ``--limit`` sets), the largest ``value`` allowed,
+    its ``unit`` and the ``reason`` printed with it."""
+
+    name: str
+    value: float
+    unit: str
+    reason: str
+
+
+#: every resource limit by name; extend with :func:`limit`
+LIMITS: dict[str, Limit] = {}
+
+
+def limit(name: str, value: float, unit: str, reason: str) -> Limit:
+    """Register (or return the registered) resource limit ``name``."""
+    return LIMITS.setdefault(name, Limit(name, float(value), unit, reason))
+
+
+limit("log_rows", 2_000_000, "logged periods", "the log is held in memory, about 0.8 kB a "
+      "period: set run.log_every to log fewer")
+limit("substeps", 1000, "physics steps per control period", "each control period waits for "
+      "all of them: a smaller physics_dt is rarely more accurate")
+limit("physics_steps", 2e9, "physics steps", "about 10 us each: hours of computing")
+limit("delay_samples", 10_000, "samples", "a delay line of that many readings")
+limit("one_dof_delay", 500, "samples", "the sampled loop's order grows with the delay "
+      "(polynomial roots of that degree)")
+limit("identify_periods", 100, "excitation periods", "4 s of simulation each")
+limit("grid_points", 1_000_000, "grid points", "every point is a root-finding problem")
+
+
+def within_limit(name: str, amount: float, key: str, value: object, what: str = "") -> None:
+    """Refuse ``amount`` above limit ``name``, naming ``key``, the reason and the flag."""
+    lim = LIMITS[name]
+    if amount > lim.value:
+        counted = f"{what} {amount:.6g}" if what else f"{amount:.6g}"
+        raise ParameterError(
+            key, f"{counted.strip()} {lim.unit} is above the limit of {lim.value:.6g} "
+            f"({lim.reason}; --limit {name}=N raises it)", value)
+
+
+@contextlib.contextmanager
+def raised_limits(assignments: Sequence[str]) -> Iterator[None]:
+    """``--limit NAME=VALUE`` for the duration of a command; restores the limits after."""
+    saved = dict(LIMITS)
+    try:
+        for item in assignments:
+            name, sep, text = item.partition("=")
+            if not sep or name not in LIMITS:
+                names = ", ".join(sorted(LIMITS))
+                raise ParameterError("--limit", f"must be NAME=VALUE with NAME one of {names}",
+                                     item)
+            try:
+                value = float(text)
+            except ValueError:
+                raise ParameterError(f"--limit {name}", "must be a number", text) from None
+            if not value > 0 or value != value or value == float("inf"):
+                raise ParameterError(f"--limit {name}", "must be a finite number > 0", text)
+            LIMITS[name] = replace(LIMITS[name], value=value)
+        yield
+    finally:
+        LIMITS.clear()
+        LIMITS.update(saved)

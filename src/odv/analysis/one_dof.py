@@ -66,33 +66,34 @@ class OneDofParams:
 
     def __post_init__(self) -> None:
         s = object.__setattr__
-        s(self, "mass", v.positive("mass", self.mass, "kg"))
-        s(self, "virtual_mass", v.positive("virtual_mass", self.virtual_mass, "kg"))
+        s(self, "mass", v.in_range("mass", self.mass, 1e-3, 1e4, "kg"))
+        s(self, "virtual_mass", v.in_range("virtual_mass", self.virtual_mass, 1e-3, 1e4, "kg"))
         if self.virtual_damping is not None:
             s(
                 self,
                 "virtual_damping",
-                v.nonnegative("virtual_damping", self.virtual_damping, "N s/m"),
+                v.in_range("virtual_damping", self.virtual_damping, 0.0, 1e9, "N s/m"),
             )
         if self.virtual_stiffness is not None:
             s(
                 self,
                 "virtual_stiffness",
-                v.nonnegative("virtual_stiffness", self.virtual_stiffness, "N/m"),
+                v.in_range("virtual_stiffness", self.virtual_stiffness, 0.0, 1e9, "N/m"),
             )
-        s(self, "virtual_wn_hz", v.positive("virtual_wn_hz", self.virtual_wn_hz, "Hz"))
-        s(self, "virtual_zeta", v.positive("virtual_zeta", self.virtual_zeta))
-        s(self, "crossover_hz", v.positive("crossover_hz", self.crossover_hz, "Hz"))
+        s(self, "virtual_wn_hz", v.in_range("virtual_wn_hz", self.virtual_wn_hz, 1e-3, 1e3, "Hz"))
+        s(self, "virtual_zeta", v.in_range("virtual_zeta", self.virtual_zeta, 1e-3, 100.0))
+        s(self, "crossover_hz", v.in_range("crossover_hz", self.crossover_hz, 1e-2, 1e6, "Hz"))
         pm = v.finite("phase_margin_deg", self.phase_margin_deg)
         if not 0.0 < pm < 90.0:
             raise ParameterError(
                 "phase_margin_deg", "must be in (0, 90) deg", self.phase_margin_deg
             )
         s(self, "phase_margin_deg", pm)
-        s(self, "q_hz", v.positive("q_hz", self.q_hz, "Hz"))
-        s(self, "q_zeta", v.positive("q_zeta", self.q_zeta))
-        s(self, "dt", v.positive("dt", self.dt, "s"))
+        s(self, "q_hz", v.in_range("q_hz", self.q_hz, 1e-2, 1e6, "Hz"))
+        s(self, "q_zeta", v.in_range("q_zeta", self.q_zeta, 1e-3, 100.0))
+        s(self, "dt", v.in_range("dt", self.dt, 1e-6, 1.0, "s"))
         s(self, "delay_samples", v.integer("delay_samples", self.delay_samples, minimum=0))
+        v.within_limit("one_dof_delay", self.delay_samples, "delay_samples", self.delay_samples)
         nyquist = 0.5 / self.dt
         for key in ("crossover_hz", "q_hz"):
             if getattr(self, key) >= nyquist:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from odv.cli.flags import add_limit_flag
+
 # flag -> (OneDofParams field, type, help). dt is given in ms on the command line.
 _FLAGS = {
     "--mass": ("mass", float, "real object mass m [kg] (Table I: 20)"),
@@ -26,6 +28,7 @@ def _add_param_flags(p: argparse.ArgumentParser) -> None:
     for flag, (_, typ, text) in _FLAGS.items():
         g.add_argument(flag, type=typ, default=None, help=text)
     p.add_argument("--config", metavar="FILE.toml", help="OneDofParams fields as TOML keys")
+    add_limit_flag(p)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -95,12 +98,15 @@ def run_one_dof(args: argparse.Namespace) -> int:
     from odv.analysis.outputs import table
 
     params = params_from_args(args)
+    out = _out_dir(args)
     cont = analyze_continuous(params)
     samp = analyze_sampled(params)
-    if args.out:
+    if out is not None:
         from odv.analysis.outputs import write_one_dof_results
+        from odv.outdir import staged
 
-        write_one_dof_results(args.out, params)
+        with staged(out) as tmp:
+            write_one_dof_results(tmp, params)
     if args.json:
         doc = {"params": params.to_dict(), "continuous": cont.to_dict(), "sampled": samp.to_dict()}
         print(json.dumps(doc, indent=1))
@@ -123,11 +129,17 @@ def run_one_dof(args: argparse.Namespace) -> int:
 def run_stability_map(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from odv import validation as val
     from odv.analysis import stability_map
     from odv.errors import ParameterError
 
     params = params_from_args(args)
-    if not (0 < args.ratio_min < args.ratio_max) or not np.isfinite(args.ratio_max):
+    for flag, value in (("--ratio-min", args.ratio_min), ("--ratio-max", args.ratio_max)):
+        try:
+            val.in_range(flag[2:].replace("-", "_"), value, 1e-6, 1e3)
+        except ParameterError as err:
+            raise err.within(source=flag) from None
+    if not args.ratio_min < args.ratio_max:
         raise ParameterError(
             "ratio_min", "must satisfy 0 < ratio_min < ratio_max", args.ratio_min, "--ratio-min"
         )
@@ -135,6 +147,13 @@ def run_stability_map(args: argparse.Namespace) -> int:
         raise ParameterError("ratios", "must be >= 2", args.ratios, "--ratios")
     if args.max_delay < 0:
         raise ParameterError("max_delay", "must be >= 0", args.max_delay, "--max-delay")
+    try:
+        val.within_limit("one_dof_delay", args.max_delay, "max_delay", args.max_delay)
+        val.within_limit("grid_points", args.ratios * (args.max_delay + 1), "ratios",
+                         args.ratios, "ratios x (max_delay + 1) =")
+    except ParameterError as err:
+        raise err.within(source="--max-delay" if err.key == "max_delay" else "--ratios") from None
+    out = _out_dir(args)
     ratios = np.logspace(np.log10(args.ratio_min), np.log10(args.ratio_max), args.ratios)
     smap = stability_map(params, ratios, np.arange(args.max_delay + 1))
     print("smallest stable m_d/m per extra delay N (total delay (1+N) dt):")
@@ -143,13 +162,20 @@ def run_stability_map(args: argparse.Namespace) -> int:
     for j, n in enumerate(smap.delays):
         cells = " | ".join("none" if np.isnan(mins[k][j]) else f"{mins[k][j]:.3g}" for k in mins)
         print(f"| {n} | {(1 + n) * params.dt * 1e3:g} | {cells} |")
-    if args.out:
-        from pathlib import Path
-
+    if out is not None:
         from odv.analysis.figures import stability_map_png
         from odv.config import write_atomic
+        from odv.outdir import staged
 
-        write_atomic(Path(args.out) / "stability_map.csv", smap.to_csv())
-        write_atomic(Path(args.out) / "stability_map.png", stability_map_png(smap))
-        print(f"wrote {args.out}/stability_map.csv, stability_map.png")
+        with staged(out) as tmp:
+            write_atomic(tmp / "stability_map.csv", smap.to_csv())
+            write_atomic(tmp / "stability_map.png", stability_map_png(smap))
+        print(f"wrote {out}/stability_map.csv, stability_map.png")
     return 0
+
+
+def _out_dir(args: argparse.Namespace):  # noqa: ANN202
+    """--out checked before any work (None without --out)."""
+    from odv.outdir import check_out_dir
+
+    return None if args.out is None else check_out_dir(args.out)

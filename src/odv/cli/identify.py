@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from odv.cli.flags import add_limit_flag, check_overrides
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -25,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output directory (default: ./identification)")
     p.add_argument("--periods", type=int, default=None,
                    help="excitation periods (4 s each) to run (default: the design's 5)")
+    add_limit_flag(p)
     p.set_defaults(run=run_identify)
 
 
@@ -69,32 +72,45 @@ def _table(report) -> str:  # noqa: ANN001
 
 
 def run_identify(args: argparse.Namespace) -> int:
-    import json
     import sys
-    from pathlib import Path
 
-    from odv.config import write_atomic
+    from odv import validation as v
     from odv.errors import ParameterError
     from odv.experiments.scenario import load_scenario
     from odv.identification.experiment import IdentificationRunParams, identify_in_simulation
-    from odv.identification.regressor import THETA_NAMES
+    from odv.outdir import check_out_dir, staged
 
+    check_overrides(args.overrides)
     scenario = load_scenario(args.scenario, args.overrides or None)
     try:
         params = IdentificationRunParams(n_periods=args.periods)
+        if args.periods is not None:
+            v.within_limit("identify_periods", args.periods, "periods", args.periods)
     except ParameterError as err:
         raise err.within(source="--periods") from None
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError("--out", "must be a directory", str(out))
+    final = check_out_dir(args.out)
     print(f"identify: {scenario.name}, excitation running in MuJoCo ...", file=sys.stderr)
 
     def progress(f: float) -> None:
         print(f"\r  {100 * f:5.1f} %", end="", file=sys.stderr, flush=True)
 
-    res = identify_in_simulation(scenario, params, progress)
+    with staged(final) as out:
+        res = identify_in_simulation(scenario, params, progress)
+        print("", file=sys.stderr)
+        _write(out, scenario, res)
+    print(_table(res.report))
+    print(f"wrote {final / 'identified_object.toml'}, {final / 'identification.json'}")
+    return 0 if res.report.within_limits else 1
+
+
+def _write(out, scenario, res) -> None:  # noqa: ANN001
+    import json
+
+    from odv.config import write_atomic
+    from odv.experiments.outputs import scenario_toml
+    from odv.identification.regressor import THETA_NAMES
+
     ident = res.identified
-    print("", file=sys.stderr)
     toml_path = out / "identified_object.toml"
     res.identified.write_toml(toml_path, R_EB=res.R_EB)
     doc = {
@@ -109,9 +125,7 @@ def run_identify(args: argparse.Namespace) -> int:
     }
     text = json.dumps(doc, indent=1, default=_jsonable, allow_nan=False)
     write_atomic(out / "identification.json", text)
-    print(_table(res.report))
-    print(f"wrote {toml_path}, {out / 'identification.json'}")
-    return 0 if res.report.within_limits else 1
+    write_atomic(out / "scenario.toml", scenario_toml(scenario))
 
 
 def _jsonable(x: object) -> object:

@@ -1,13 +1,24 @@
-"""Entry point of the ``odv`` console script."""
+"""Entry point of the ``odv`` console script.
+
+Exit status: 0 done (a run completed as designed); 1 a failure that is not the input's (a
+write that failed, a bug); 2 bad input (one line ``error: <file or flag>: <key>: <problem>
+(got <value>)``, before any work, nothing written); 3 a run diverged, 4 it oscillated, 5 the
+supervisor stopped it (one line with the reason; metrics.json's ``outcome`` says the same);
+130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM (partial outputs removed).
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 
 from odv import __version__
 from odv.errors import ParameterError
+
+EXIT_STATUS = """exit status: 0 done; 1 failure (not the input's); 2 bad input (nothing written);
+3 a run diverged, 4 oscillated, 5 was stopped by the supervisor; 130 SIGINT, 143 SIGTERM"""
 
 # Subcommand modules: each defines register(subparsers) and keeps its imports light.
 _COMMANDS = ("odv.cli.analyze", "odv.cli.simulate", "odv.cli.identify",)
@@ -43,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
             "different, task-friendly one. Analyse the 1-DOF loops, simulate an arm "
             "testbed, reproduce the paper's experiments."
         ),
+        epilog=EXIT_STATUS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"odv {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -53,24 +66,65 @@ def build_parser() -> argparse.ArgumentParser:
     _register_compile(sub)
     return parser
 
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM (or SIGINT) received: unwinds like Ctrl-C, so partial outputs are removed."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns the exit status (see the module's docstring)."""
+    previous = _handle_signals()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"odv: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+        return 128 + signum
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _handle_signals() -> dict:
+    """SIGTERM and SIGINT raise :class:`Interrupted` (main thread only: in-process callers
+    from other threads keep theirs); returns the previous handlers."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM, signal.SIGINT)}
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help()
         return 0
-    if args.command != "analyze":  # the commands that run compiled kernels
-        from odv.compiled import check_cache
+    from odv.validation import raised_limits
 
-        check_cache()
     try:
-        return int(args.run(args) or 0)
+        with raised_limits(getattr(args, "limits", None) or []):
+            if args.command != "analyze":  # the commands that run compiled kernels
+                from odv.compiled import check_cache
+
+                check_cache()
+            return int(args.run(args) or 0)
     except ParameterError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
+    except OSError as err:  # a write that failed after the checks (a full disk, ...)
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"error: {where}{err.strerror or err}", file=sys.stderr)
+        return 1
+
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from odv.cli.flags import add_limit_flag, check_overrides
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -24,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-ideal", action="store_true",
                    help="skip the ideal-object run (no rendering-fidelity metric)")
     p.add_argument("--gif", action="store_true", help="also write a top-view animation")
+    add_limit_flag(p)
     p.set_defaults(run=_simulate)
 
     r = sub.add_parser(
@@ -40,35 +43,42 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--out", default="results", metavar="DIR", help="output directory")
     r.add_argument("--quick", action="store_true",
                    help="shorter runs and smaller studies (for a smoke test)")
+    add_limit_flag(r)
     r.set_defaults(run=_reproduce)
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    import sys
+    import time
     from pathlib import Path
 
     from odv.cli.progress import Progress
-    from odv.errors import ParameterError
     from odv.experiments.outputs import metrics_table, write_run
     from odv.experiments.runner import run_scenario, simulate_ideal
     from odv.experiments.scenario import load_scenario
+    from odv.outdir import check_out_dir, staged
 
-    for item in args.overrides:
-        if "=" not in item:
-            raise ParameterError("--set", "must look like key=value", item)
+    check_overrides(args.overrides)
     scenario = load_scenario(args.scenario, args.overrides)
-    out = Path(args.out or Path("results") / scenario.name)
-    bar = Progress(f"simulate {scenario.name}")
-    result = run_scenario(scenario, progress=bar)
-    bar.done("(diverged: " + result.divergence_reason + ")" if result.diverged else "")
-    ideal = None if args.no_ideal else simulate_ideal(scenario)
-    metrics = write_run(out, result, ideal, animation=args.gif)
+    out = check_out_dir(Path("results") / scenario.name if args.out is None else args.out)
+    started = time.time()
+    with staged(out) as tmp:
+        bar = Progress(f"simulate {scenario.name}")
+        result = run_scenario(scenario, progress=bar)
+        bar.done("(diverged: " + result.divergence_reason + ")" if result.diverged else "")
+        ideal = None if args.no_ideal else simulate_ideal(scenario)
+        metrics = write_run(tmp, result, ideal, animation=args.gif, started=started)
     print(metrics_table([(f"{scenario.name} {scenario.observer.method}", metrics)]))
     print(f"wrote {out}/")
-    return 0
+    end = metrics["outcome"]
+    if end["exit_code"]:
+        print(f"odv: {scenario.name} {end['status']}: {end['reason']}", file=sys.stderr)
+    return int(end["exit_code"])
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from odv.experiments.reproduce import reproduce
+    from odv.outdir import check_out_dir
 
-    reproduce(args.out, quick=args.quick)
+    reproduce(check_out_dir(args.out), quick=args.quick)
     return 0

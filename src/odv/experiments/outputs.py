@@ -1,14 +1,61 @@
-"""Writing a run to a directory: log.csv, metrics.json, figures (every file atomically)."""
+"""Writing a run to a directory: log.csv, metrics.json, figures, scenario.toml and
+provenance.json (every file atomically, provenance.json last).
+
+A run's outcome (metrics.json's ``outcome``, and ``odv simulate``'s exit status):
+``completed`` (exit 0): the run went its whole duration as designed; ``diverged`` (3):
+stopped early, the state not finite, a joint too fast, E too far from its reference or a
+MuJoCo warning; ``oscillated`` (4): the stability verdict found a sustained oscillation
+(``stability.oscillated``); ``stopped`` (5): the supervisor had stopped the robot when the
+run ended.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
-from odv.config import write_atomic
+from odv.config import dumps_toml, to_mapping, write_atomic
 from odv.experiments.metrics import compute_metrics
 from odv.experiments.runner import IdealResult, RunResult
+from odv.outdir import PROVENANCE, provenance
+
+#: exit status of ``odv simulate`` for each outcome of a run
+EXIT_CODES = {"completed": 0, "diverged": 3, "oscillated": 4, "stopped": 5}
+_STOPPED_MODES = ("stopping", "holding", "latched")
+
+
+def outcome(result: RunResult, metrics: dict) -> dict:
+    """How the run ended: ``status`` (a key of :data:`EXIT_CODES`), ``reason`` (one line),
+    ``exit_code``."""
+    st = metrics["stability"]
+    if result.diverged:
+        status = "diverged"
+        reason = f"{result.divergence_reason} at t = {result.divergence_time:.3f} s"
+    elif st.get("oscillated"):
+        status = "oscillated"
+        reason = str(st.get("oscillation_reason") or "sustained oscillation")
+    elif result.final_mode in _STOPPED_MODES:
+        status = "stopped"
+        last = result.supervisor_events[-1] if result.supervisor_events else None
+        reason = (f"the supervisor stopped the robot ({result.final_mode}"
+                  + (f", {last.cause} at t = {last.time:.3f} s)" if last else ")"))
+    else:
+        status, reason = "completed", f"ran {st['simulated_s']:.3f} s as designed"
+    return {"status": status, "reason": reason, "exit_code": EXIT_CODES[status]}
+
+
+def scenario_toml(scenario: object) -> str:
+    """The resolved scenario (every key, defaults included) as a file ``odv simulate``
+    reruns; an MJCF file named by a relative path is made absolute."""
+    data = to_mapping(scenario)
+    model = data.get("robot", {}).get("model", "")
+    if model.endswith(".xml"):
+        data["robot"]["model"] = str(Path(model).resolve())
+    head = ("# The scenario of this run, resolved (every key, defaults included):\n"
+            "# odv simulate scenario.toml reruns it.\n")
+    return head + dumps_toml(data)
 
 
 def to_json(data: object) -> str:
@@ -33,13 +80,18 @@ def write_run(
     ideal: IdealResult | None = None,
     figures: bool = True,
     animation: bool = False,
+    started: float | None = None,
 ) -> dict:
-    """Write ``log.csv``, ``metrics.json`` and the scenario's figures; returns the metrics."""
+    """Write ``log.csv``, ``metrics.json`` (with the ``outcome``), the scenario's figures,
+    ``scenario.toml``, and last ``provenance.json`` (``started``: when the run began,
+    time.time()); returns the metrics."""
     from odv.experiments import figures as F
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = compute_metrics(result, ideal)
+    metrics["outcome"] = outcome(result, metrics)
+    write_atomic(out / "scenario.toml", scenario_toml(result.scenario))
     write_atomic(out / "log.csv", result.log.to_csv())
     write_atomic(out / "metrics.json", to_json(metrics))
     if figures and result.log.n > 1:
@@ -48,6 +100,8 @@ def write_run(
         write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
         if animation:
             write_atomic(out / "top_view.gif", F.animation_gif(result))
+    write_atomic(out / PROVENANCE, provenance(time.time() if started is None else started,
+                                              outcome=metrics["outcome"]["status"]))
     return metrics
 
 

@@ -18,7 +18,6 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -61,13 +60,21 @@ def _short(scenario: Scenario, duration: float) -> Scenario:
 
 
 def _pool_map(fn, jobs: list) -> list:
-    """``[fn(*job) for job in jobs]`` on every core (the runs are independent)."""
+    """``[fn(*job) for job in jobs]`` on every core (the runs are independent). On an
+    interrupt (Ctrl-C, SIGTERM) the workers are terminated at once, queued runs never start."""
     workers = min(len(jobs), os.cpu_count() or 1)
     if workers <= 1:
         return [fn(*job) for job in jobs]
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        return list(pool.map(fn, *zip(*jobs, strict=True)))
+    with ctx.Pool(workers, initializer=_worker_init) as pool:  # exit: terminate()
+        return pool.starmap(fn, jobs, chunksize=1)
+
+
+def _worker_init() -> None:
+    """Workers leave Ctrl-C to the parent, which terminates them (no traceback from each)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _easy_case(m_d: float, delay: int, method: str, duration: float) -> dict:
@@ -142,10 +149,10 @@ def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal
     sc = load_scenario(name, [*SENSORS[sensor], f"observer.method=\"{method}\""])
     if duration is not None:
         sc = _short(sc, duration)
-    t1 = time.perf_counter()
+    t1, started = time.perf_counter(), time.time()
     res = run_scenario(sc)
     anim = method == "dob" and sensor == "realistic" and name == "E2"
-    metrics = write_run(out / label, res, ideal, animation=anim)
+    metrics = write_run(out / label, res, ideal, animation=anim, started=started)
     _say(f"      {label}: {time.perf_counter() - t1:.1f} s{' DIVERGED' if res.diverged else ''}")
     return label, metrics
 
@@ -171,6 +178,33 @@ def identification_case(duration: float | None) -> dict:
 
 
 def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
+    """Everything into a hidden partial directory renamed to ``out_dir`` at the end (an
+    interrupted run leaves the previous results whole); returns report.md's path."""
+    from odv.outdir import PROVENANCE, provenance, staged
+
+    started = time.time()
+    with staged(out_dir) as tmp:
+        _reproduce(tmp, quick)
+        prov = provenance(started)
+        report = tmp / "report.md"
+        write_atomic(report, report.read_text() + provenance_markdown(prov))
+        write_atomic(tmp / PROVENANCE, prov)
+    _say(f"wrote {Path(out_dir) / 'report.md'}")
+    return Path(out_dir) / "report.md"
+
+
+def provenance_markdown(prov: str) -> str:
+    """The report's last section: how it was made (from provenance.json)."""
+    p = json.loads(prov)
+    versions = ", ".join(f"{k} {v}" for k, v in p["versions"].items() if v)
+    return ("\n## How this report was made\n\n"
+            f"`{' '.join(p['command'])}` with odv {p['odv']} (commit {p['commit'] or 'unknown'}),"
+            f" Python {p['python']}, {versions}; {p['date']}, {p['wall_time_s']:.0f} s. Each "
+            "run directory has its `scenario.toml` (`odv simulate DIR/scenario.toml` reruns it)"
+            " and `provenance.json`.\n")
+
+
+def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     from odv.analysis import write_one_dof_results
 
     out = Path(out_dir)
@@ -213,7 +247,7 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
                                                     feat_rows, quick) + ident_markdown(ident))
-    _say(f"done in {time.perf_counter() - t0:.0f} s: {out / 'report.md'}")
+    _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
 
 

@@ -43,6 +43,8 @@ __all__ = ["RunResult", "IdealResult", "run_scenario", "simulate_ideal", "make_p
 #: divergence codes of odv.sim.loop.log_period
 REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error above {} m",
            "MuJoCo warning")
+#: control periods per call of the compiled loop (tens of ms: Python sees signals between)
+CHUNK = 2000
 #: wall-clock split of the last run: set-up and compiled loop (s)
 LAST_TIMING: dict[str, float] = {}
 #: the logged columns, in the order of odv.sim.loop.log_period's ``cols``
@@ -342,7 +344,8 @@ def run_scenario(
     d, cyc = run.plant.data, run.cycle
     arrays = run.plant_arrays()
     steps, every = scenario.run.n_steps, scenario.run.log_every
-    chunk = max(1, steps // 100) if progress is not None else steps
+    # chunks of at most CHUNK periods: a signal (Ctrl-C) is handled between two
+    chunk = min(CHUNK, max(1, steps // 100) if progress is not None else steps)
     k, code = 0, 0
     t_loop = time.perf_counter()
     while k < steps and code == 0:

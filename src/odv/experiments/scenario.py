@@ -10,6 +10,7 @@ rejected with the nearest valid key, every error names its dotted key and the fi
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -29,6 +30,8 @@ from odv.sim.testbed import TestbedParams
 from odv.virtual.params import VirtualObjectParams
 
 RENDERED = ("robot", "all")
+#: a scenario's name: it becomes a directory name, so no separator, no leading dot
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 
 
 #: a run longer than a day or a physics step shorter than 10 us is a mistake, not a study
@@ -110,6 +113,12 @@ class RunParams:
                                  self.physics_dt)
         if self.control_dt > 0.1:
             raise ParameterError("control_dt", "must be <= 0.1 s", self.control_dt)
+        val.within_limit("substeps", self.substeps, "physics_dt", self.physics_dt,
+                         "control_dt / physics_dt =")
+        val.within_limit("physics_steps", self.duration / self.physics_dt, "duration",
+                         self.duration, "duration / physics_dt =")
+        val.within_limit("log_rows", -(-self.n_steps // self.log_every), "duration",
+                         self.duration, "duration / (control_dt x log_every) =")
 
     @property
     def substeps(self) -> int:
@@ -199,8 +208,10 @@ class Scenario:
     supervisor: SupervisorParams = field(default_factory=lambda: SupervisorParams(enabled=False))
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ParameterError("name", "must be a non-empty string", self.name)
+        if not isinstance(self.name, str) or not NAME.fullmatch(self.name):
+            raise ParameterError("name", "must be a name (letters, digits, '_', '-', '.', "
+                                 "'+', at most 64, no path: it names the output directory)",
+                                 self.name)
         self._check_robot()
         sp = self.supervisor
         if sp.enabled and tuple(sp.ft_range) != tuple(self.sensor.range):
@@ -252,11 +263,12 @@ def builtin_scenarios() -> list[str]:
 def scenario_path(name_or_path: str) -> Path:
     """A file path, or the path of a built-in scenario given by its name (``E1``)."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" and p.exists():
+    if p.suffix == ".toml" and (p.exists() or p.is_symlink()):
         return p
-    builtin = resources.files("odv.experiments") / "scenarios" / f"{name_or_path}.toml"
-    if builtin.is_file():
-        return Path(str(builtin))
+    if NAME.fullmatch(name_or_path):
+        builtin = resources.files("odv.experiments") / "scenarios" / f"{name_or_path}.toml"
+        if builtin.is_file():
+            return Path(str(builtin))
     if p.suffix == ".toml":
         raise ParameterError(str(p), "no such file")
     names = ", ".join(builtin_scenarios())
@@ -267,6 +279,9 @@ def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> Scen
     """Load a scenario file (or built-in name) and apply ``--set key=value`` overrides."""
     path = scenario_path(name_or_path)
     data = load_toml(path)
+    if not data:
+        raise ParameterError(str(name_or_path), "is empty (a scenario sets at least its name; "
+                             "the built-in E1.toml is an example)")
     if overrides:
         data = apply_overrides(data, overrides)
     try:

@@ -28,7 +28,9 @@ from numpy.typing import ArrayLike, NDArray
 from odv.arrays import float_array
 from odv.errors import ParameterError
 from odv.robot import kernel as RK
-from odv.robot.mujoco_c import KINEMATICS, function_address
+from odv.robot.mujoco_c import KINEMATICS, function_address, no_log_file
+
+no_log_file()
 
 Array = NDArray[np.float64]
 

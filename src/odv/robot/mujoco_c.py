@@ -13,7 +13,7 @@ import functools
 import glob
 import os
 
-__all__ = ["function_address", "KINEMATICS"]
+__all__ = ["function_address", "KINEMATICS", "no_log_file"]
 
 #: what a robot model evaluates per control cycle, in the order of odv.robot.kernel's A_*
 KINEMATICS = ("mj_kinematics", "mj_comPos", "mj_crb", "mj_comVel", "mj_fullM", "mj_jacSite",
@@ -37,3 +37,20 @@ def function_address(name: str) -> int:
     if address is None:
         raise RuntimeError(f"libmujoco has no function {name}")
     return int(address)
+
+
+@functools.cache
+def no_log_file() -> None:
+    """MuJoCo's warnings to stderr only: by default it also appends them to MUJOCO_LOG.TXT in
+    the working directory, which is the user's, not odv's (the runs count the warnings)."""
+    import mujoco
+
+    if hasattr(mujoco, "MjLogConfig"):  # MuJoCo >= 4
+        config = mujoco.MjLogConfig.get()
+        config.logto_file = False
+        config.set()
+    else:
+        import sys
+
+        mujoco.set_mju_user_warning(lambda msg: print(f"warning: MuJoCo: {msg}",
+                                                      file=sys.stderr))

@@ -71,6 +71,7 @@ class ForceTorqueSensorParams:
         object.__setattr__(
             self, "delay_samples", val.integer("delay_samples", self.delay_samples, 0)
         )
+        val.within_limit("delay_samples", self.delay_samples, "delay_samples", self.delay_samples)
         object.__setattr__(self, "noise_std", _vec("noise_std", self.noise_std, 6, ">=0"))
         object.__setattr__(self, "bias", _vec("bias", self.bias, 6, ""))
         object.__setattr__(self, "resolution", _vec("resolution", self.resolution, 6, ">=0"))
