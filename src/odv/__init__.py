@@ -17,9 +17,11 @@ __version__ = "0.1.0"
 def _fresh_cache() -> None:
     # numba's cache of a kernel is not invalidated when a kernel it calls, in another file,
     # changes: drop the whole cache when any of odv's sources changed (odv.compiled)
-    from odv.compiled import ensure_fresh_cache
+    # and a cache entry numba cannot read or write is compiled again, never an error
+    from odv.compiled import ensure_fresh_cache, guard_cache
 
     ensure_fresh_cache()
+    guard_cache()
 
 
 _fresh_cache()

@@ -19,7 +19,48 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["check_cache", "warm_up", "cache_files", "ensure_fresh_cache"]
+__all__ = ["check_cache", "warm_up", "cache_files", "ensure_fresh_cache", "guard_cache"]
+
+
+def guard_cache() -> None:
+    """numba's cache as a cache, never a failure: an entry numba cannot load (a file cut
+    short or corrupt, from another numba) is a miss, compiled again; one it cannot write (a
+    read-only install, a full disk) is not cached. Each with one warning on stderr."""
+    from numba.core import caching
+
+    cache = caching.Cache
+    if getattr(cache, "_odv_guarded", False):
+        return
+    load, save = cache.load_overload, cache.save_overload
+
+    def load_overload(self, sig, target_context):  # noqa: ANN001, ANN202
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:  # noqa: BLE001 - any unreadable entry: compile again
+            _warn(f"compiled-code cache of {self._name} unreadable ({type(exc).__name__}: "
+                  f"{exc}); compiled again")
+            return None
+
+    def save_overload(self, sig, data):  # noqa: ANN001, ANN202
+        try:
+            save(self, sig, data)
+        except Exception as exc:  # noqa: BLE001 - an unwritable cache: run uncached
+            _warn(f"compiled-code cache not writable ({type(exc).__name__}: {exc}); "
+                  "kernels are compiled in memory for this run")
+
+    setattr(cache, "load_overload", load_overload)  # noqa: B010 - patching numba's class
+    setattr(cache, "save_overload", save_overload)  # noqa: B010
+    setattr(cache, "_odv_guarded", True)  # noqa: B010
+
+
+_warned: set[str] = set()
+
+
+def _warn(message: str) -> None:
+    key = message.split(" (")[0]
+    if key not in _warned:
+        _warned.add(key)
+        print(f"warning: odv: {message}", file=sys.stderr)
 
 
 def cache_files() -> list[Path]:

@@ -30,6 +30,8 @@ class ParameterError(ValueError):
 
 
 def _short(value: object) -> str:
+    if isinstance(value, bool):  # as the file spells it
+        return "true" if value else "false"
     text = repr(value) if isinstance(value, str) else str(value)
     text = " ".join(text.split())
     return text if len(text) <= 80 else text[:77] + "..."

@@ -105,6 +105,10 @@ def _replace(new: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
+#: the command line being run, set by odv.cli.main (None: this process's sys.argv)
+COMMAND: list[str] | None = None
+
+
 def provenance(started: float, argv: list[str] | None = None, **extra: object) -> str:
     """``provenance.json`` for an output begun at ``started`` (time.time())."""
     from odv import __version__
@@ -116,7 +120,8 @@ def provenance(started: float, argv: list[str] | None = None, **extra: object) -
         except metadata.PackageNotFoundError:
             versions[dist] = None
     doc = {
-        "command": ["odv", *(sys.argv[1:] if argv is None else argv)],
+        "command": ["odv", *(argv if argv is not None else COMMAND if COMMAND is not None
+                             else sys.argv[1:])],
         "odv": __version__,
         "commit": _commit(),
         "python": sys.version.split()[0],

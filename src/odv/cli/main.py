@@ -103,8 +103,11 @@ def _handle_signals() -> dict:
 
 
 def _main(argv: Sequence[str] | None) -> int:
+    from odv import outdir
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    outdir.COMMAND = list(sys.argv[1:] if argv is None else argv)
     if not getattr(args, "run", None):
         parser.print_help()
         return 0

@@ -5,8 +5,8 @@ A run's outcome (metrics.json's ``outcome``, and ``odv simulate``'s exit status)
 ``completed`` (exit 0): the run went its whole duration as designed; ``diverged`` (3):
 stopped early, the state not finite, a joint too fast, E too far from its reference or a
 MuJoCo warning; ``oscillated`` (4): the stability verdict found a sustained oscillation
-(``stability.oscillated``); ``stopped`` (5): the supervisor had stopped the robot when the
-run ended.
+(``stability.verdict.oscillating``); ``stopped`` (5): the supervisor had stopped the robot
+when the run ended.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ def outcome(result: RunResult, metrics: dict) -> dict:
     if result.diverged:
         status = "diverged"
         reason = f"{result.divergence_reason} at t = {result.divergence_time:.3f} s"
-    elif st.get("oscillated"):
+    elif st.get("verdict", {}).get("oscillating"):
         status = "oscillated"
-        reason = str(st.get("oscillation_reason") or "sustained oscillation")
+        reason = str(st["verdict"].get("reason") or "sustained oscillation")
     elif result.final_mode in _STOPPED_MODES:
         status = "stopped"
         last = result.supervisor_events[-1] if result.supervisor_events else None

@@ -65,16 +65,18 @@ def _pool_map(fn, jobs: list) -> list:
     workers = min(len(jobs), os.cpu_count() or 1)
     if workers <= 1:
         return [fn(*job) for job in jobs]
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, initializer=_worker_init) as pool:  # exit: terminate()
-        return pool.starmap(fn, jobs, chunksize=1)
-
-
-def _worker_init() -> None:
-    """Workers leave Ctrl-C to the parent, which terminates them (no traceback from each)."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ctx = multiprocessing.get_context("spawn")
+    # the workers ignore Ctrl-C from their start (an ignored signal stays ignored across
+    # exec): the parent terminates them, so no worker prints a traceback
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = ctx.Pool(workers)
+    finally:
+        signal.signal(signal.SIGINT, handler)
+    with pool:  # leaving it, normally or on an interrupt: terminate()
+        return pool.starmap(fn, jobs, chunksize=1)
 
 
 def _easy_case(m_d: float, delay: int, method: str, duration: float) -> dict:

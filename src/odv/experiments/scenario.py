@@ -113,6 +113,9 @@ class RunParams:
                                  self.physics_dt)
         if self.control_dt > 0.1:
             raise ParameterError("control_dt", "must be <= 0.1 s", self.control_dt)
+        if self.n_steps < 1:
+            raise ParameterError("duration", f"must be at least one control period "
+                                 f"({self.control_dt:g} s)", self.duration)
         val.within_limit("substeps", self.substeps, "physics_dt", self.physics_dt,
                          "control_dt / physics_dt =")
         val.within_limit("physics_steps", self.duration / self.physics_dt, "duration",
@@ -262,6 +265,9 @@ def builtin_scenarios() -> list[str]:
 
 def scenario_path(name_or_path: str) -> Path:
     """A file path, or the path of a built-in scenario given by its name (``E1``)."""
+    if not name_or_path.strip():
+        raise ParameterError("scenario", "must be a TOML file or a built-in name "
+                             f"({', '.join(builtin_scenarios())})", name_or_path)
     p = Path(name_or_path)
     if p.suffix == ".toml" and (p.exists() or p.is_symlink()):
         return p

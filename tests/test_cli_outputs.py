@@ -1,0 +1,244 @@
+"""What the commands leave behind: complete, shareable, traceable outputs; the exit status of
+a run; stopping on SIGINT/SIGTERM; a compiled-code cache that heals.
+
+In-process calls of ``odv.cli.main.main`` where possible; a subprocess only where a signal
+must be delivered to a real process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from odv.cli.main import main
+from odv.config import write_atomic
+from odv.outdir import staged
+
+SHORT = ["--set", "run.duration=0.06", "--no-ideal"]
+
+
+def _mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077, 0o002])
+def test_files_and_directories_honour_the_umask(tmp_path, mask):
+    old = os.umask(mask)
+    try:
+        with staged(tmp_path / "out") as tmp:
+            write_atomic(tmp / "a.txt", "x")
+    finally:
+        os.umask(old)
+    assert _mode(tmp_path / "out" / "a.txt") == 0o666 & ~mask
+    assert _mode(tmp_path / "out") == 0o777 & ~mask
+
+
+def test_an_interrupted_write_leaves_no_temporary_file(tmp_path, monkeypatch):
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_atomic(tmp_path / "a.txt", "x")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_staged_directory_is_whole_or_absent(tmp_path):
+    out = tmp_path / "run"
+    with staged(out) as tmp:
+        write_atomic(tmp / "old_only.txt", "first run")
+    with pytest.raises(KeyboardInterrupt), staged(out) as tmp:
+        write_atomic(tmp / "log.csv", "second run, interrupted")
+        raise KeyboardInterrupt
+    assert sorted(p.name for p in out.iterdir()) == ["old_only.txt", "provenance.json"]
+    with staged(out) as tmp:
+        write_atomic(tmp / "log.csv", "third run")
+    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "provenance.json"]
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no partial or old directory
+
+
+def test_simulate_records_how_it_was_made_and_its_scenario_reruns(tmp_path, capsys):
+    from odv.config import to_mapping
+    from odv.experiments.scenario import load_scenario
+
+    first = tmp_path / "first"
+    sets = ["run.duration=0.06", "sensor.delay_samples=3"]
+    code = main(["simulate", "E2", "--no-ideal", *(x for s in sets for x in ("--set", s)),
+                 "--out", str(first)])
+    assert code == 0
+    prov = json.loads((first / "provenance.json").read_text())
+    assert prov["command"][:2] == ["odv", "simulate"]
+    assert set(prov["versions"]) >= {"numpy", "numba", "mujoco", "scipy"}
+    assert prov["versions"]["numpy"] == np.__version__
+    assert prov["wall_time_s"] > 0 and prov["date"].startswith("20")
+    assert "delay_samples = 3" in (first / "scenario.toml").read_text()
+    metrics = json.loads((first / "metrics.json").read_text())
+    assert metrics["outcome"]["status"] == "completed"
+    assert metrics["outcome"]["exit_code"] == 0
+    # the same scenario, so the same run (the closed loop is deterministic)
+    rerun = load_scenario(str(first / "scenario.toml"))
+    assert to_mapping(rerun) == to_mapping(load_scenario("E2", sets))
+    capsys.readouterr()
+
+
+def test_a_diverging_run_exits_3_with_one_line_and_metrics_say_so(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", "E2", *SHORT, "--set", "virtual_object.mass=0.01",
+                 "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3
+    assert err[-1].startswith("odv: E2 diverged: tracking error above 0.15 m at t = ")
+    assert not any("Traceback" in line for line in err)
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["outcome"]["status"] == "diverged" and m["outcome"]["exit_code"] == 3
+    assert m["stability"]["diverged"] is True
+    assert json.loads((out / "provenance.json").read_text())["outcome"] == "diverged"
+
+
+def test_a_run_the_supervisor_stopped_is_reported_as_stopped():
+    from odv.experiments.metrics import compute_metrics
+    from odv.experiments.outputs import outcome
+    from odv.experiments.runner import run_scenario
+    from odv.experiments.scenario import load_scenario
+    from odv.safety.supervisor import FaultEvent
+
+    res = run_scenario(load_scenario("E2", ["run.duration=0.02"]))
+    res.final_mode = "latched"
+    res.supervisor_events = [FaultEvent(0.01, "latched", "ref_speed", 0.3, "latched")]
+    end = outcome(res, compute_metrics(res))
+    assert end["status"] == "stopped" and end["exit_code"] == 5
+    assert "ref_speed" in end["reason"]
+
+
+def test_mujoco_writes_no_log_file_into_the_working_directory(tmp_path, monkeypatch):
+    import mujoco
+
+    import odv.robot.model  # noqa: F401 - configures MuJoCo's log
+
+    monkeypatch.chdir(tmp_path)
+    m = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    d = mujoco.MjData(m)
+    d.qpos[0] = np.nan
+    mujoco.mj_step(m, d)
+    assert d.warning[mujoco.mjtWarning.mjWARN_BADQPOS].number == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unreadable_cache_entry_is_compiled_again(monkeypatch, capsys):
+    import pickle
+
+    from numba import njit
+    from numba.core import caching
+
+    import odv  # noqa: F401 - guards numba's cache
+
+    def broken(self, key):
+        raise pickle.UnpicklingError("pickle data was truncated")
+
+    monkeypatch.setattr(caching.IndexDataCacheFile, "load", broken)
+
+    @njit(cache=True)
+    def twice(x):
+        return 2.0 * x
+
+    assert twice(3.0) == 6.0
+    assert "unreadable (UnpicklingError" in capsys.readouterr().err
+
+
+def test_an_unwritable_cache_runs_compiled_in_memory(monkeypatch, capsys):
+    from numba import njit
+    from numba.core import caching
+
+    import odv  # noqa: F401
+
+    def read_only(self, sig, data):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(caching.Cache, "_save_overload", read_only)
+    monkeypatch.setattr(caching.Cache, "_load_overload", lambda self, sig, ctx: None)
+
+    @njit(cache=True)
+    def thrice(x):
+        return 3.0 * x
+
+    assert thrice(2.0) == 6.0
+    assert "not writable (PermissionError" in capsys.readouterr().err
+
+
+def _start(args: list[str], tmp_path: Path, wait_for: str) -> subprocess.Popen:
+    """odv in a subprocess (its own process group), once ``wait_for`` is on its stderr."""
+    err = tmp_path / "stderr.txt"
+    proc = subprocess.Popen([sys.executable, "-m", "odv", *args], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=err.open("w"),
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while wait_for not in err.read_text():
+        assert proc.poll() is None, err.read_text()
+        assert time.monotonic() < deadline, err.read_text()
+        time.sleep(0.05)
+    return proc
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_during_a_run_exits_128_plus_it_and_removes_the_partial_output(
+        tmp_path, monkeypatch, capsys, signum, code):
+    import odv.experiments.runner as R
+
+    real = R.run_scenario
+
+    def signalled(scenario, progress=None, faults=()):
+        result = real(scenario, progress, faults)
+        signal.raise_signal(signum)
+        return result
+
+    monkeypatch.setattr(R, "run_scenario", signalled)
+    assert main(["simulate", "E2", *SHORT, "--out", str(tmp_path / "run")]) == code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"odv: stopped by {signal.Signals(signum).name}"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_stops_a_long_simulation(tmp_path):
+    proc = _start(["simulate", "E2", "--set", "run.duration=600", "--out", "run"], tmp_path,
+                  "simulate E2: 1%")
+    proc.send_signal(signal.SIGTERM)  # inside the compiled loop: handled between two chunks
+    assert proc.wait(timeout=30) == 143
+    err = (tmp_path / "stderr.txt").read_text()
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "odv: stopped by SIGTERM"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stderr.txt"]
+
+
+def test_ctrl_c_stops_reproduce_and_its_workers(tmp_path):
+    proc = _start(["reproduce", "--quick", "--out", "res"], tmp_path, "[2/6]")
+    deadline = time.monotonic() + 60
+    while len(_session(proc)) < 3:  # odv, multiprocessing's tracker, a worker running E1
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: odv and every worker
+    assert proc.wait(timeout=30) == 130
+    err = (tmp_path / "stderr.txt").read_text()
+    assert "Traceback" not in err and err.strip().endswith("odv: stopped by SIGINT")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stderr.txt"]
+    deadline = time.monotonic() + 10
+    while _session(proc) and time.monotonic() < deadline:  # the tracker exits on its own
+        time.sleep(0.1)
+    assert _session(proc) == []
+
+
+def _session(proc: subprocess.Popen) -> list[str]:
+    """The processes of ``proc``'s session (it and the pool it started)."""
+    out = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
+    return out.stdout.split()
