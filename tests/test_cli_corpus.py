@@ -49,7 +49,7 @@ FILES = [
     ("waypoint_row_of_3", E2_TEXT.replace("[1.5, 0.0, 0.0, 0.6]", "[1.5, 0.0, 0.6]"),
      "operator.waypoints: must be a rectangular array"),
     ("waypoint_rows_all_3", e2_with(operator__waypoints=[[1.5, 0.0, 0.6], [3.5, 0.0, 0.6]]),
-     "operator.waypoints: entry 0: must have 4 entries, has 3"),
+     "operator.waypoints: rows must all have 4 values"),
     ("waypoint_string_entry", e2_with(operator__waypoints=[[1.5, 0.0, 0.0, "x"]]),
      "operator.waypoints: must be an array of numbers"),
     ("binary", bytes(range(256)) * 8, "must be a TOML text file, is binary"),

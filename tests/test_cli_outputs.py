@@ -90,6 +90,18 @@ def test_simulate_records_how_it_was_made_and_its_scenario_reruns(tmp_path, caps
     capsys.readouterr()
 
 
+def test_every_built_in_scenario_written_as_toml_loads_back_the_same():
+    from odv.config import from_mapping, loads_toml, to_mapping
+    from odv.experiments.outputs import scenario_toml
+    from odv.experiments.scenario import Scenario, builtin_scenarios, load_scenario
+
+    for name in builtin_scenarios():
+        scenario = load_scenario(name)
+        text = scenario_toml(scenario)
+        again = from_mapping(Scenario, loads_toml(text.encode(), name))
+        assert to_mapping(again) == to_mapping(scenario), name
+
+
 def test_a_diverging_run_exits_3_with_one_line_and_metrics_say_so(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["simulate", "E2", *SHORT, "--set", "virtual_object.mass=0.01",
