@@ -116,7 +116,7 @@ def test_a_diverging_run_exits_3_with_one_line_and_metrics_say_so(tmp_path, caps
     assert json.loads((out / "provenance.json").read_text())["outcome"] == "diverged"
 
 
-def test_a_run_the_supervisor_stopped_is_reported_as_stopped():
+def test_runs_stopped_by_the_supervisor_or_oscillating_have_their_own_status():
     from odv.experiments.metrics import compute_metrics
     from odv.experiments.outputs import outcome
     from odv.experiments.runner import run_scenario
@@ -124,6 +124,12 @@ def test_a_run_the_supervisor_stopped_is_reported_as_stopped():
     from odv.safety.supervisor import FaultEvent
 
     res = run_scenario(load_scenario("E2", ["run.duration=0.02"]))
+    metrics = compute_metrics(res)
+    assert outcome(res, metrics)["status"] == "completed"
+    metrics["stability"]["verdict"].update(oscillating=True, reason="torque band power")
+    end = outcome(res, metrics)
+    assert (end["status"], end["exit_code"], end["reason"]) == ("oscillated", 4,
+                                                                "torque band power")
     res.final_mode = "latched"
     res.supervisor_events = [FaultEvent(0.01, "latched", "ref_speed", 0.3, "latched")]
     end = outcome(res, compute_metrics(res))
