@@ -1,0 +1,214 @@
+"""``odv run``: a scenario through the driver loop, on the simulated plant or a real robot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROBOTS = ("sim", "franka")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a scenario through the driver loop: odv's simulator, or a Franka arm and a "
+             "Net F/T sensor",
+        description=(
+            "Run SCENARIO through the driver loop (the loop a real robot runs): start at the "
+            "current pose with the F/T sensor tared, render the virtual object for the "
+            "scenario's duration under the supervisor, hold, stop. --robot sim (default) runs "
+            "odv's MuJoCo plant in-process; --robot franka drives a Franka arm over the "
+            "libfranka protocol (pylibfranka) with a Net F/T sensor. Writes DIR/driver.csv, "
+            "DIR/summary.json (and DIR/log.csv for the simulator). docs/franka.md."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file or built-in name (fr3_mass, ...)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value (repeatable)")
+    p.add_argument("--robot", choices=ROBOTS, default="sim",
+                   help="sim: odv's simulator (default); franka: a Franka arm")
+    p.add_argument("--robot-host", metavar="HOST", help="the robot's address (--robot franka)")
+    p.add_argument("--ft", metavar="URL",
+                   help="the F/T sensor, netft://HOST[:PORT][?cpf=N&cpt=N] (--robot franka)")
+    p.add_argument("--realtime", choices=("enforce", "ignore"), default="enforce",
+                   help="libfranka's real-time check (ignore: no real-time kernel, e.g. a "
+                        "simulator)")
+    p.add_argument("--deadline-ms", type=float, default=0.8, metavar="MS",
+                   help="compute budget of one period (default 0.8 ms; the simulator: none)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the scenario, the robot, its model and the sensor; move nothing")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default results/<scenario>_<robot>)")
+    p.set_defaults(run=_run)
+
+
+def _fail(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _percentiles(x) -> dict[str, float]:
+    import numpy as np
+
+    if len(x) == 0:
+        return {}
+    return {f"p{q:g}_us": float(np.percentile(x, q) * 1e6) for q in (50, 90, 99, 99.9, 100)}
+
+
+def _run(args: argparse.Namespace) -> int:
+    from odv.errors import ParameterError
+
+    for item in args.overrides:
+        if "=" not in item:
+            raise ParameterError("--set", "must look like key=value", item)
+    if args.robot == "franka":
+        if not args.robot_host:
+            raise ParameterError("--robot-host", "is needed with --robot franka", None)
+        if not args.ft:
+            raise ParameterError("--ft", "is needed with --robot franka", None)
+    elif args.robot_host or args.ft:
+        flag = "--robot-host" if args.robot_host else "--ft"
+        raise ParameterError(flag, "only with --robot franka", args.robot_host or args.ft)
+    if not args.deadline_ms > 0:
+        raise ParameterError("--deadline-ms", "must be > 0", args.deadline_ms)
+    ft_config = None
+    if args.ft:
+        from odv.driver.netft import NetFTConfig
+
+        ft_config = NetFTConfig.from_url(args.ft)
+    from odv.experiments.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    out = Path(args.out or Path("results") / f"{scenario.name}_{args.robot}")
+    if args.robot == "sim":
+        return _run_sim(args, scenario, out)
+    return _run_franka(args, scenario, ft_config, out)
+
+
+def _params(scenario, deadline: float):
+    from odv.driver.loop import DriverParams
+
+    return DriverParams(duration=scenario.run.duration, deadline=deadline)
+
+
+def _run_sim(args, scenario, out: Path) -> int:
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+
+    robot = SimRobot(scenario)
+    sensor = SimSensor(robot)
+    if args.dry_run:
+        print(f"dry run: {scenario.name} on odv's simulator: scenario and plant ready "
+              f"({robot.n} joints)")
+        return 0
+    # the plant waits for the controller: no deadline, and one reading is its tare
+    params = DriverParams(duration=scenario.run.duration, tare_time=0.0, deadline=1e9)
+    sup = scenario.supervisor if scenario.supervisor.enabled else None
+    res = run_driver(robot.cycle, robot, sensor, params, sup)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "log.csv").write_text(robot.run.log.to_csv())
+    return _write(out, scenario, res, "sim", {})
+
+
+def _run_franka(args, scenario, ft_config, out: Path) -> int:
+    from odv.driver.franka import FrankaRobot, RobotError, check_model
+    from odv.driver.loop import run_driver
+    from odv.driver.mount import MountedSensor, SensorMount
+    from odv.driver.netft import NetFTClient, SensorSilent
+    from odv.experiments.runner import make_cycle
+
+    cycle = make_cycle(scenario)
+    if cycle.robot.n != 7:
+        return _fail(f"{args.scenario}: [robot] model has {cycle.robot.n} joints; a Franka "
+                     "arm has 7")
+    try:
+        robot = FrankaRobot(args.robot_host, realtime=args.realtime == "enforce")
+    except RobotError as err:
+        return _fail(str(err))
+    client = NetFTClient(ft_config)
+    try:
+        client.start()
+    except SensorSilent as err:
+        return _fail(str(err))
+    except OSError as err:
+        return _fail(f"F/T sensor {ft_config.host}:{ft_config.port}: {err.strerror or err}")
+    try:
+        check = check_model(robot, cycle.robot)
+        if check["position_m"] > 2e-3 or check["rotation_rad"] > 0.01:
+            return _fail(f"robot {args.robot_host}: its end-effector frame is "
+                         f"{check['position_m'] * 1e3:.1f} mm and {check['rotation_rad']:.3f} "
+                         f"rad from odv's E in {scenario.robot.model} (set EE to the sensor "
+                         "frame, docs/franka.md)")
+        sensor = MountedSensor(client, SensorMount())
+        if args.dry_run:
+            return _dry_run(args, scenario, client, check)
+        res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
+                         scenario.supervisor if scenario.supervisor.enabled else None)
+    finally:
+        client.close()
+        robot.close()
+    extra = {"model_check": check, "ft_received": client.received, "ft_lost": client.lost,
+             "ft_out_of_order": client.out_of_order, "ft_bad_status": client.bad_status}
+    return _write(out, scenario, res, "franka", extra)
+
+
+def _dry_run(args, scenario, client, check) -> int:
+    import time
+
+    n0, lost0 = client.received, client.lost
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 0.2:
+        client.wait(0.05)
+    rate = (client.received - n0) / (time.perf_counter() - t0)
+    print(f"dry run: {scenario.name} on the Franka at {args.robot_host} with the F/T sensor "
+          f"at {client.config.host}:{client.config.port}: nothing moved")
+    print(f"  robot model vs odv's {scenario.robot.model}: E {check['position_m'] * 1e3:.2f} mm"
+          f", {check['rotation_rad']:.2g} rad; Jacobian {check['jacobian_rel']:.2%}, mass "
+          f"matrix {check['mass_rel']:.1%}, gravity {check['gravity_Nm']:.2f} N m of "
+          f"{check['gravity_max_Nm']:.1f}")
+    print(f"  F/T: {rate:.0f} samples/s, {client.lost - lost0} lost, status "
+          f"{client.status:#x}, reading {' '.join(f'{x:.2f}' for x in client.wrench)}")
+    return 0
+
+
+def _write(out: Path, scenario, res, robot: str, extra: dict) -> int:
+    import numpy as np
+
+    from odv.driver.loop import MODES
+
+    out.mkdir(parents=True, exist_ok=True)
+    n = res.q.shape[1]
+    cols = (["t [s]"] + [f"q{i} [rad]" for i in range(1, n + 1)]
+            + [f"tau{i} [N m]" for i in range(1, n + 1)]
+            + [f"F_m_E_{c} [{u}]" for c, u in zip(("fx", "fy", "fz", "nx", "ny", "nz"),
+                                                 ("N",) * 3 + ("N m",) * 3, strict=True)]
+            + [f"F_Ba_B_hat_{c} [{u}]" for c, u in zip(("fx", "fy", "fz", "nx", "ny", "nz"),
+                                                      ("N",) * 3 + ("N m",) * 3, strict=True)]
+            + ["x_E [m]", "y_E [m]", "z_E [m]", "x_E_ref [m]", "y_E_ref [m]", "z_E_ref [m]",
+               "mode [-]", "ft_seq [-]", "compute [s]", "period [s]"])
+    data = np.column_stack([res.t, res.q, res.tau, res.F_m_E, res.F_Ba_B_hat, res.p_E,
+                            res.p_E_ref, res.mode, res.ft_seq, res.compute, res.period])
+    np.savetxt(out / "driver.csv", data, delimiter=",", header=",".join(cols), comments="",
+               fmt="%.9g")
+    summary = {
+        "scenario": scenario.name, "robot": robot, "periods": res.n,
+        "stop_reason": res.stop_reason, "failed": res.failed, "overruns": res.overruns,
+        "tare_N_Nm": res.bias.tolist(), "figures": res.figures(),
+        "compute": _percentiles(res.compute), "period": _percentiles(res.period[1:]),
+        "modes": {m: int((res.mode == i).sum()) for i, m in enumerate(MODES)},
+        "supervisor_events": [str(e) for e in res.events], **extra,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    f = summary["figures"]
+    print(f"{scenario.name} on {robot}: {res.n} periods, E moved {f['excursion_peak_m'] * 1e3:.1f}"
+          f" mm (peak), tracking {f['tracking_rms_m'] * 1e3:.3f} mm RMS; compute "
+          f"{summary['compute'].get('p50_us', 0):.0f} us median, "
+          f"{summary['compute'].get('p99_us', 0):.0f} us p99")
+    print(f"wrote {out}/")
+    if res.failed:
+        return _fail(res.stop_reason)
+    if res.stop_reason:
+        print(f"stopped early: {res.stop_reason}")
+    return 0

@@ -1,0 +1,330 @@
+"""The driver loop: one loop for the simulated plant and a real robot.
+
+Each period::
+
+    robot.read()            -> t, q, qd          (blocks until the robot's next state)
+    sensor.poll()           -> ^E F_m, its sample counter
+    supervised cycle        -> tau               (odv.safety.SupervisedControlCycle on
+                                                  odv.cycle.ControlCycle)
+    robot.write(tau)
+    log row, deadline check
+
+Start: the robot is read while it holds itself still (before torque control), the F/T
+sensor's readings over ``tare_time`` are averaged and its offset taken out so that it reads
+the static wrench of the object the observer assumes (the tare), and the cycle is reset
+there (the virtual object where the real one is, a zero estimate). Stop: after ``duration``
+(the motion finished) or at a fault the controller holds E at its last measured pose for
+``hold_time``, then the robot is told the motion is finished (a Franka then holds its
+position itself). A period whose compute time (state in to torque out) exceeds ``deadline``
+is counted; ``max_overruns`` in a row end the run (the robot is then held).
+
+What a robot and a sensor must provide (:class:`Robot`, :class:`Sensor`); the simulated
+plant (odv.driver.sim) and the Franka adapter (odv.driver.franka) are the two robots, the
+simulated sensor and the Net F/T client (odv.driver.netft, mounted by
+odv.driver.mount.MountedSensor) the two sensors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from odv import validation as val
+from odv.cycle import S_F_BA_B_HAT, S_P_REF, ControlCycle
+from odv.errors import ParameterError
+from odv.safety.supervised import SupervisedControlCycle
+from odv.safety.supervisor import SupervisorParams
+
+Array = NDArray[np.float64]
+
+__all__ = ["Robot", "Sensor", "DriverParams", "DriverResult", "run_driver", "static_wrench_E",
+           "MODES"]
+
+MODES = ("normal", "stopping", "holding", "latched", "hold", "unsupervised")
+
+
+class Robot(Protocol):
+    """A torque-controlled arm, as the loop sees it (joint order of odv's robot model)."""
+
+    n: int
+
+    def read_idle(self) -> tuple[float, Array, Array]:
+        """(t, q, qd) while the robot holds itself (before :meth:`start`)."""
+        ...
+
+    def start(self) -> None:
+        """Switch to torque control (the loop writes every period from now on)."""
+        ...
+
+    def read(self) -> tuple[float, Array, Array]:
+        """(t [s, the robot's clock], q [rad], qd [rad/s]) of the next period; blocks."""
+        ...
+
+    def write(self, tau: Array) -> None:
+        """The joint torques of this period (N m), odv's convention (gravity included)."""
+        ...
+
+    def finish(self) -> None:
+        """End torque control cleanly (the robot holds itself); idempotent."""
+        ...
+
+    def log(self, k: int) -> int:
+        """Period k's log row, written by the robot when it knows more than the loop (the
+        simulator's truth); 0, or a divergence code. A real robot returns -1: the loop
+        writes the row itself."""
+        ...
+
+
+class Sensor(Protocol):
+    """A wrist F/T sensor: ``wrench`` is ^E F_m (the wrench the robot applies to the object,
+    at E, in E; N and N m), ``seq`` its sample counter."""
+
+    wrench: Array
+
+    @property
+    def seq(self) -> int: ...
+
+    def poll(self) -> bool:
+        """Take the samples waiting (no blocking); whether a new one arrived."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class DriverParams:
+    """The loop's own settings (SI units).
+
+    duration: how long odv renders the virtual object [s]. tare_time: the F/T readings
+    averaged for the tare, the object held still [s] (0: one reading). hold_time: E held at
+    its last pose after the run or a fault, before the robot takes over [s]. deadline: the
+    compute budget of one period, state in to torque out [s]. max_overruns: periods over the
+    deadline in a row that end the run.
+    """
+
+    duration: float = 4.0
+    tare_time: float = 0.1
+    hold_time: float = 0.2
+    deadline: float = 0.0008
+    max_overruns: int = 5
+
+    def __post_init__(self) -> None:
+        val.positive("duration", self.duration, "s")
+        val.nonnegative("tare_time", self.tare_time, "s")
+        val.nonnegative("hold_time", self.hold_time, "s")
+        val.positive("deadline", self.deadline, "s")
+        if not isinstance(self.max_overruns, int) or self.max_overruns < 1:
+            raise ParameterError("max_overruns", "must be an integer >= 1", self.max_overruns)
+
+
+@dataclasses.dataclass
+class DriverResult:
+    """What a run of the loop produced.
+
+    ``t``, ``compute`` (s: state in to torque out), ``period`` (s: wall time between two
+    states, the round trip on a real robot), ``mode`` (index into MODES), ``ft_seq`` per
+    period; ``stop_reason`` ("" when the run ended as planned), ``bias`` (the tare removed
+    from the sensor, N and N m), ``overruns`` (periods over the deadline), ``failed`` (the
+    robot or its link raised: ``stop_reason`` says what), ``events`` (the supervisor's).
+    """
+
+    t: Array
+    compute: Array
+    period: Array
+    mode: NDArray[np.int8]
+    ft_seq: NDArray[np.int64]
+    p_E: Array
+    p_E_ref: Array
+    F_m_E: Array
+    F_Ba_B_hat: Array
+    tau: Array
+    q: Array
+    n: int = 0
+    stop_reason: str = ""
+    bias: Array = dataclasses.field(default_factory=lambda: np.zeros(6))
+    overruns: int = 0
+    failed: bool = False
+    events: list = dataclasses.field(default_factory=list)
+
+    def trim(self) -> DriverResult:
+        """The arrays cut to the periods run."""
+        k = self.n
+        for f in ("t", "compute", "period", "mode", "ft_seq", "p_E", "p_E_ref", "F_m_E",
+                  "F_Ba_B_hat", "tau", "q"):
+            setattr(self, f, getattr(self, f)[:k])
+        return self
+
+    def figures(self) -> dict[str, float]:
+        """Figures of merit from the loop's own signals (no simulator truth needed): E's
+        excursion from its start (RMS and peak, m), the tracking error (RMS, m), the
+        estimated operator force (RMS of |f|, N), the peak torque (N m)."""
+        run = self.mode[: self.n] != MODES.index("hold")
+        p, r = self.p_E[run], self.p_E_ref[run]
+        d = np.linalg.norm(p - p[0], axis=1) if len(p) else np.zeros(1)
+        e = np.linalg.norm(p - r, axis=1) if len(p) else np.zeros(1)
+        f = np.linalg.norm(self.F_Ba_B_hat[run, :3], axis=1) if len(p) else np.zeros(1)
+        return {"excursion_rms_m": float(np.sqrt(np.mean(d ** 2))),
+                "excursion_peak_m": float(d.max()),
+                "tracking_rms_m": float(np.sqrt(np.mean(e ** 2))),
+                "operator_force_rms_N": float(np.sqrt(np.mean(f ** 2))),
+                "peak_torque_Nm": float(np.abs(self.tau[: self.n]).max())}
+
+
+def static_wrench_E(cycle: ControlCycle, q: Array) -> Array:
+    """^E F_m holding the observer's object at rest at q: its weight carried at B, in E."""
+    ob = cycle.observer.params
+    st = cycle.robot.evaluate(q)
+    f_E = st.R_OE.T @ (-ob.mass * np.asarray(ob.gravity_O, dtype=float))
+    n_E = np.cross(np.asarray(ob.p_EB_E, dtype=float), f_E)
+    return np.concatenate([f_E, n_E])
+
+
+def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None, q: Array,
+             F: Array) -> None:
+    """Every path of a period run once before the robot is handed over (loading or compiling
+    a kernel in the first period would stall the robot); the caller resets afterwards."""
+    cycle.reset(q, F)
+    qd = np.zeros_like(q)
+    X = np.zeros(24)
+    X[3:12] = np.eye(3).ravel()
+    for _ in range(3):
+        cycle.step(q, qd, F)
+        cycle.observe(q, qd, F)
+        cycle.control(q, qd, X, use_estimate=False)
+        cycle.hold(qd)
+        cycle.robot.evaluate(q)
+    if sup is not None:
+        sup.start(q)
+        for k in range(3):
+            sup.step(q, qd, F, k * cycle.dt, k)
+
+
+def _alloc(steps: int, n: int) -> DriverResult:
+    z = np.zeros
+    return DriverResult(z(steps), z(steps), z(steps), z(steps, np.int8), z(steps, np.int64),
+                        z((steps, 3)), z((steps, 3)), z((steps, 6)), z((steps, 6)),
+                        z((steps, n)), z((steps, n)))
+
+
+def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: DriverParams,
+               supervisor: SupervisorParams | None = None,
+               on_period: Callable[[int, float], None] | None = None) -> DriverResult:
+    """Run the loop (module doc); ``supervisor`` None runs the bare cycle. ``on_period(k,
+    t)`` is called every period after the torque is written (tests use it to inject faults;
+    keep it cheap). An exception of the robot at the start propagates; during the run it
+    ends the run (``failed``, ``stop_reason``), and the robot is told to finish."""
+    dt, n = cycle.dt, robot.n
+    # ---------------------------------------------------------------- start: tare, reset
+    t, q, qd = robot.read_idle()
+    samples = [sensor.wrench.copy()]
+    t_end = time.perf_counter() + params.tare_time
+    while time.perf_counter() < t_end:
+        time.sleep(0.001)
+        if sensor.poll():
+            samples.append(sensor.wrench.copy())
+        t, q, qd = robot.read_idle()
+    F_static = static_wrench_E(cycle, q)
+    bias = np.mean(samples, axis=0) - F_static
+    sup = None if supervisor is None else SupervisedControlCycle(cycle, supervisor)
+    _warm_up(cycle, sup, q, F_static)
+    cycle.reset(q, F_static)
+    if sup is not None:
+        sup.start(q)
+    steps = int(round(params.duration / dt))
+    hold_steps = int(round(params.hold_time / dt))
+    res = _alloc(steps + hold_steps, n)
+    res.bias = bias
+    F = np.zeros(6)
+    X_hold = np.zeros(24)
+    p_ref = cycle.S[S_P_REF:S_P_REF + 3]
+    F_hat = cycle.S[S_F_BA_B_HAT:S_F_BA_B_HAT + 6]
+    hold_mode = MODES.index("hold")
+    unsup_mode = MODES.index("unsupervised")
+    mode_index = {m: i for i, m in enumerate(MODES)}
+    overruns = 0
+    holding = False
+    hold_left = hold_steps
+    k = 0
+    t_prev = time.perf_counter()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        robot.start()
+        while True:
+            if not holding and k >= steps:
+                holding = True
+            if holding and hold_left <= 0:
+                break
+            try:
+                t, q, qd = robot.read()
+            except Exception as err:  # the robot or its link failed: the run ends here
+                res.stop_reason, res.failed = str(err), True
+                break
+            t0 = time.perf_counter()
+            sensor.poll()
+            np.subtract(sensor.wrench, bias, out=F)
+            if holding:
+                if hold_left == hold_steps:  # E held at its last measured pose, at rest
+                    st = cycle.robot.evaluate(q)
+                    X_hold[0:3], X_hold[3:12] = st.p_OE, st.R_OE.ravel()
+                    X_hold[12:] = 0.0
+                if cycle.sample_ok(q, qd, F):
+                    cycle.observe(q, qd, F)
+                    tau = cycle.control(q, qd, X_hold, use_estimate=False)
+                else:
+                    tau = cycle.hold(np.zeros(n))
+                hold_left -= 1
+                mode = hold_mode
+            elif sup is not None:
+                tau = sup.step(q, qd, F, t, sensor.seq)
+                mode = mode_index[sup.mode]
+            else:
+                tau = cycle.step(q, qd, F)
+                mode = unsup_mode
+            try:
+                robot.write(tau)
+            except Exception as err:
+                res.stop_reason, res.failed = str(err), True
+                break
+            t1 = time.perf_counter()
+            res.t[k], res.compute[k], res.period[k] = t, t1 - t0, t0 - t_prev
+            t_prev = t0
+            res.mode[k], res.ft_seq[k] = mode, sensor.seq
+            res.q[k], res.tau[k], res.F_m_E[k] = q, tau, F
+            res.p_E_ref[k] = p_ref if mode != hold_mode else X_hold[0:3]
+            res.F_Ba_B_hat[k] = F_hat
+            code = robot.log(k)
+            k += 1
+            if on_period is not None:
+                on_period(k, t)
+            if holding:
+                continue
+            if code > 0:
+                res.stop_reason = f"the plant diverged (code {code})"
+                holding = True
+            overruns = overruns + 1 if t1 - t0 > params.deadline else 0
+            if overruns:
+                res.overruns += 1
+            if overruns >= params.max_overruns:
+                res.stop_reason = (f"{overruns} periods in a row over the "
+                                   f"{params.deadline * 1e3:g} ms deadline")
+                holding = True
+            if sup is not None and sup.mode == "latched":
+                res.stop_reason = "the supervisor latched"
+                holding = True
+    finally:
+        gc.enable()
+        gc.unfreeze()
+        robot.finish()
+    res.n = k
+    # E's measured pose, from the nominal model (outside the loop: no allocation there)
+    for i in range(k):
+        res.p_E[i] = cycle.robot.evaluate(res.q[i]).p_OE
+    if sup is not None:
+        res.events = list(sup.supervisor.events)
+    return res.trim()

@@ -1,0 +1,160 @@
+"""The driver layer without a robot: the Net F/T RDT client against its emulator on loopback,
+the sensor mount, the driver loop on odv's simulated plant, and ``odv run``'s one-line errors."""
+
+import socket
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from odv.driver.mount import MountedSensor, SensorMount
+from odv.driver.netft import NetFTClient, NetFTConfig, NetFTEmulator, SensorSilent
+from odv.errors import ParameterError
+from odv.spatial.rotation import rot_z
+
+
+def test_rdt_round_trip_scales_counts_and_counts_losses():
+    cpf, cpt = 1_000_000.0, 500_000.0
+    with NetFTEmulator(counts_per_force=cpf, counts_per_torque=cpt) as emu:
+        client = NetFTClient(NetFTConfig.from_url(emu.url))
+        assert "127.0.0.1" == emu.host
+        emu.publish(np.zeros(6))  # nobody asked yet: nothing is sent
+        import threading
+        import time
+
+        def stream() -> None:  # the emulator streams once asked; start() waits for a sample
+            while not emu.streaming:
+                time.sleep(0.001)
+            emu.publish(np.zeros(6))
+        th = threading.Thread(target=stream)
+        th.start()
+        client.start()
+        th.join()
+        w = np.array([1.25, -2.5, 9.81, 0.125, -0.0625, 0.5])
+        emu.publish(w)
+        assert client.wait(1.0)
+        # counts are integers: the reading is w to within half a count
+        np.testing.assert_allclose(client.wrench, w, atol=0.5 / cpt)
+        # the datagram as ATI documents it: big-endian, 3 x uint32 then 6 x int32 counts
+        seq0 = client.seq
+        emu.skip(3)  # three datagrams lost on the way
+        emu.publish(2 * w)
+        assert client.wait(1.0)
+        assert client.seq == seq0 + 4 and client.lost == 3 and client.bad_status == 0
+        np.testing.assert_allclose(client.wrench, 2 * w, atol=0.5 / cpt)
+        emu.silence()
+        emu.publish(w)
+        assert not client.wait(0.05)  # silent: the last sample stays, seq does not move
+        assert client.seq == seq0 + 4
+        client.close()
+
+
+def test_rdt_record_layout_is_atis():
+    # an independent encoding of one record by the manual's layout
+    with NetFTEmulator() as emu:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.settimeout(1.0)
+        s.sendto(struct.pack(">HHI", 0x1234, 2, 0), (emu.host, emu.port))
+        import time
+
+        while not emu.streaming:
+            time.sleep(0.001)
+        emu.publish([1.0, 0, 0, 0, 0, -1e-6])
+        data = s.recv(64)
+        s.close()
+    rdt, ft, status, fx, fy, fz, tx, ty, tz = struct.unpack(">III6i", data)
+    assert (rdt, status, fx, tz) == (1, 0, 1_000_000, -1) and len(data) == 36
+
+
+def test_silent_sensor_is_a_one_line_error():
+    free = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    free.bind(("127.0.0.1", 0))
+    port = free.getsockname()[1]
+    free.close()  # nobody listens there
+    client = NetFTClient(NetFTConfig("127.0.0.1", port, timeout=0.1))
+    with pytest.raises(SensorSilent, match=r"sent no RDT sample within 0.1 s"):
+        client.start()
+
+
+@pytest.mark.parametrize("url, key", [("http://1.2.3.4", "ft"), ("netft://h?cpf=x", "ft: cpf"),
+                                      ("netft://h?foo=1", "ft"), ("netft://h?cpt=-1",
+                                                                   "counts_per_torque")])
+def test_bad_ft_urls(url, key):
+    with pytest.raises(ParameterError) as e:
+        NetFTConfig.from_url(url)
+    assert str(e.value).startswith(key)
+
+
+def test_mount_moves_the_sensor_wrench_to_E_and_flips_its_sign():
+    # sensor 5 cm beyond E along Z_E, turned 90 deg about Z_E; it reads the load on it
+    R_ES, p = rot_z(np.pi / 2), np.array([0.0, 0.0, 0.05])
+    f_S, n_S = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3])
+
+    class Src:
+        wrench, seq = np.concatenate([f_S, n_S]), 7
+
+        def poll(self):
+            return True
+
+    m = MountedSensor(Src(), SensorMount(R_ES, p))
+    m.poll()
+    f_E = -(R_ES @ f_S)  # the robot's push on the object = minus the load on the sensor
+    n_E = -(R_ES @ n_S) + np.cross(p, f_E)  # the same wrench's moment about E
+    np.testing.assert_allclose(m.wrench, np.concatenate([f_E, n_E]), atol=1e-15)
+    assert m.seq == 7
+    with pytest.raises(ParameterError, match="R_ES"):
+        SensorMount(R_ES=2 * np.eye(3))
+
+
+def test_driver_loop_on_the_simulator_matches_the_compiled_run():
+    """odv run's default (the driver loop on the MuJoCo plant) renders what odv simulate's
+    compiled loop renders: the same plant, cycle and supervisor; the loop starts from the
+    encoders' reading and the tared sensor instead of the true state."""
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.runner import run_scenario
+    from odv.experiments.scenario import load_scenario
+
+    sc = load_scenario("fr3_mass", ["run.duration=1.0", "supervisor.enabled=false"])
+    ref = run_scenario(sc)
+    robot = SimRobot(sc)
+    res = run_driver(robot.cycle, robot, SimSensor(robot),
+                     DriverParams(duration=1.0, tare_time=0.0, hold_time=0.0, deadline=1e9))
+    assert res.n == 1000 and not res.stop_reason
+    a, b = ref.log, robot.run.log
+    p_ref = np.column_stack([a["x_E"], a["y_E"], a["z_E"]])
+    p_drv = np.column_stack([b["x_E"], b["y_E"], b["z_E"]])[: len(p_ref)]
+    excursion = np.abs(p_ref - p_ref[0]).max()
+    assert excursion > 0.005  # the operator moved the object
+    assert np.abs(p_drv - p_ref).max() < 0.01 * excursion
+    # the bias of the simulated Mini45 is what the tare removed
+    np.testing.assert_allclose(-res.bias[:3], 0.0, atol=2.0)
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
+def _odv(*args):
+    return subprocess.run([sys.executable, "-m", "odv", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--robot", "franka", "--ft", "netft://127.0.0.1"], "error: --robot-host: is needed"),
+    (["--robot", "franka", "--robot-host", "127.0.0.1"], "error: --ft: is needed"),
+    (["--robot-host", "127.0.0.1"], "error: --robot-host: only with --robot franka"),
+    (["--robot", "franka", "--robot-host", "h", "--ft", "udp://x"], "error: ft: must be netft"),
+])
+def test_odv_run_refuses_bad_flags_in_one_line(args, message):
+    r = _odv("run", "fr3_mass", *args)
+    assert r.returncode == 2 and r.stderr.startswith(message) and r.stderr.count("\n") == 1
+    assert "Traceback" not in r.stderr
+
+
+def test_odv_run_unreachable_robot_is_one_line():
+    pytest.importorskip("pylibfranka", reason="the Franka adapter needs pylibfranka")
+    r = _odv("run", "fr3_mass", "--robot", "franka", "--robot-host", "127.0.0.254", "--ft",
+             "netft://127.0.0.1", "--realtime", "ignore", "--dry-run")
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith("error: robot 127.0.0.254: unreachable on TCP port 1337")
+    assert r.stderr.count("\n") == 1

@@ -1,0 +1,226 @@
+"""End to end on loopback: franky-sim's FR3 (the libfranka protocol) with odv's object, F/T
+sensor (Net F/T RDT emulator) and operator, driven by odv's loop through pylibfranka.
+
+Skipped without ``pip install 'odv[franka-sim]'`` (pylibfranka, franky-sim). One scene server
+for the module (127.x.y.z only); every test stops what it started. The per-period compute and
+round-trip times are printed (``pytest -s``), never asserted.
+"""
+
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pylibfranka", reason="needs pylibfranka (pip install 'odv[franka-sim]')")
+pytest.importorskip("franky_sim", reason="needs franky-sim (pip install 'odv[franka-sim]')")
+
+from odv.driver.franka import FrankaRobot, RobotError, check_model  # noqa: E402
+from odv.driver.loop import MODES, DriverParams, run_driver  # noqa: E402
+from odv.driver.mount import MountedSensor, SensorMount  # noqa: E402
+from odv.driver.netft import NetFTClient, NetFTConfig  # noqa: E402
+from odv.driver.sim import SimRobot, SimSensor  # noqa: E402
+from odv.experiments.runner import make_cycle  # noqa: E402
+from odv.experiments.scenario import load_scenario  # noqa: E402
+
+DURATION = 1.0  # s of the scenario: the operator's pull and the start of the return
+
+
+@pytest.fixture(scope="module")
+def scene():
+    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", "fr3_mass"],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        if not line:
+            pytest.fail("the franky-sim scene did not start")
+        info = json.loads(line)
+        assert info["robot"].startswith("127.") and "//127.0.0.1:" in info["ft"]
+        info["process"] = p
+        yield info
+    finally:
+        if p.poll() is None:
+            p.terminate()
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def _connect(scene):
+    robot = FrankaRobot(scene["robot"], realtime=False)
+    client = NetFTClient(NetFTConfig.from_url(scene["ft"]))
+    client.start()
+    return robot, client
+
+
+def _report(name, res):
+    c, r = res.compute * 1e6, res.period[1:] * 1e6
+    q = (50, 90, 99, 100)
+    print(f"\n{name}: compute (us) " + ", ".join(f"p{x} {np.percentile(c, x):.0f}" for x in q)
+          + "; round trip (us) " + ", ".join(f"p{x} {np.percentile(r, x):.0f}" for x in q))
+
+
+def test_model_check_and_rendering_agree_with_the_simulator(scene):
+    sc = load_scenario("fr3_mass", [f"run.duration={DURATION}"])
+    # odv's in-process run of the same scenario (the driver loop on odv's plant)
+    sim = SimRobot(sc)
+    ref = run_driver(sim.cycle, sim, SimSensor(sim),
+                     DriverParams(duration=DURATION, tare_time=0.0, deadline=1e9),
+                     sc.supervisor)
+    robot, client = _connect(scene)
+    try:
+        cycle = make_cycle(sc)
+        check = check_model(robot, cycle.robot)
+        # odv's fr3.xml and libfranka's model (franky-sim's URDF) are the same arm
+        assert check["position_m"] < 1e-4 and check["rotation_rad"] < 1e-3
+        assert check["jacobian_rel"] < 1e-3 and check["mass_rel"] < 0.02
+        assert check["gravity_Nm"] < 0.02 * check["gravity_max_Nm"]
+        res = run_driver(cycle, robot, MountedSensor(client, SensorMount()),
+                         DriverParams(duration=DURATION, tare_time=0.1, deadline=0.01),
+                         sc.supervisor)
+    finally:
+        client.close()
+        robot.close()
+    _report("franky-sim loop", res)
+    assert not res.failed and res.stop_reason == "", res.stop_reason
+    # the tare removed the emulated sensor's offset (the load on it is minus ^E F_m)
+    from odv.driver.franky_scene import FT_OFFSET
+    np.testing.assert_allclose(res.bias, -FT_OFFSET, atol=0.3)
+    fr, fs = res.figures(), ref.figures()
+    print("franky-sim", fr, "\nodv", fs)
+    for key in ("excursion_rms_m", "excursion_peak_m", "operator_force_rms_N"):
+        assert abs(fr[key] - fs[key]) <= 0.10 * abs(fs[key]), (key, fr[key], fs[key])
+    assert (res.mode[: int(DURATION / 0.001)] == MODES.index("normal")).all()
+
+
+def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
+    sc = load_scenario("fr3_mass", ["run.duration=0.6"])
+    robot, client = _connect(scene)
+    killed = {}
+
+    def kill(k, t):
+        if k == 250:  # mid-pull
+            os.kill(scene["process"].pid, signal.SIGUSR1)
+            killed["t"] = t
+    try:
+        res = run_driver(make_cycle(sc), robot, MountedSensor(client, SensorMount()),
+                         DriverParams(duration=0.6, tare_time=0.05, deadline=0.01),
+                         sc.supervisor, on_period=kill)
+    finally:
+        client.close()
+        robot.close()
+    _report("franky-sim loop, F/T killed", res)
+    stale = [e for e in res.events if e.cause == "ft_stale" and e.kind == "fault"]
+    assert stale, res.events
+    t_detect = stale[0].time
+    after = res.t >= t_detect
+    modes = res.mode[after]
+    assert (modes != MODES.index("normal")).all()  # stopped from the detection on
+    held = res.t[after][modes == MODES.index("holding")]
+    T_stop = stale[0].value  # the stop's deceleration time to rest (s)
+    print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s, stop "
+          f"reference at rest after {T_stop * 1e3:.0f} ms, holding from {held[0]:.3f} s; "
+          f"events {res.events}")
+    assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 2) * 0.001
+    assert held.size and held[0] >= t_detect
+    v = np.linalg.norm(np.diff(res.p_E, axis=0), axis=1) / 0.001
+    assert v[res.t[1:] >= held[0] + 0.05].max() < 0.01  # E at rest, held (m/s)
+
+
+class _WrongVersionServer:
+    """Answers libfranka's Connect with 'incompatible library version' (127.0.0.x:1337)."""
+
+    def __init__(self):
+        for last in range(200, 250):
+            s = socket.socket()
+            try:
+                s.bind((f"127.0.0.{last}", 1337))
+                break
+            except OSError:
+                s.close()
+        else:
+            pytest.skip("no free loopback address for the fake robot")
+        s.listen(1)
+        self.sock, self.host = s, f"127.0.0.{last}"
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        try:
+            c, _ = self.sock.accept()
+        except OSError:
+            return
+        with c:
+            c.settimeout(5)
+            cmd, cid, size = struct.unpack("<III", c.recv(12))
+            c.recv(size - 12)
+            c.sendall(struct.pack("<III", cmd, cid, 12 + 8) + struct.pack("<HH4x", 1, 1))
+            time.sleep(0.5)
+
+    def close(self):
+        self.sock.close()
+        self.thread.join(timeout=2)
+
+
+def test_wrong_protocol_version_is_one_line():
+    server = _WrongVersionServer()
+    try:
+        r = subprocess.run([sys.executable, "-m", "odv", "run", "fr3_mass", "--robot", "franka",
+                            "--robot-host", server.host, "--ft", "netft://127.0.0.1",
+                            "--realtime", "ignore", "--dry-run"],
+                           capture_output=True, text=True, timeout=60)
+    finally:
+        server.close()
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith(f"error: robot {server.host}: wrong libfranka protocol version")
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_silent_sensor_and_dry_run_through_the_cli(scene):
+    base = [sys.executable, "-m", "odv", "run", "fr3_mass", "--robot", "franka",
+            "--robot-host", scene["robot"], "--realtime", "ignore", "--dry-run"]
+    r = subprocess.run(base + ["--ft", scene["ft"]], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "nothing moved" in r.stdout and "0 lost" in r.stdout
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    r = subprocess.run(base + ["--ft", f"netft://127.0.0.1:{port}?timeout=0.2"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr == (f"error: F/T sensor at 127.0.0.1:{port} sent no RDT sample within "
+                        "0.2 s\n")
+
+
+def test_a_protocol_error_ends_the_run_cleanly(scene):
+    """The robot's server dies mid-run (last: it takes the module's scene down)."""
+    sc = load_scenario("fr3_mass", ["run.duration=1.0"])
+    robot, client = _connect(scene)
+
+    def die(k, t):
+        if k == 100:
+            scene["process"].kill()
+    try:
+        res = run_driver(make_cycle(sc), robot, MountedSensor(client, SensorMount()),
+                         DriverParams(duration=1.0, tare_time=0.05, deadline=0.01),
+                         sc.supervisor, on_period=die)
+    finally:
+        client.close()
+        robot.close()
+    scene["process"].wait(timeout=10)
+    assert res.failed and 100 <= res.n < 1000
+    assert res.stop_reason.startswith(f"robot {scene['robot']}: ")
+    assert "\n" not in res.stop_reason
+    with pytest.raises(RobotError):
+        robot.read()
