@@ -102,6 +102,24 @@ def test_model_check_and_rendering_agree_with_the_simulator(scene):
     assert (res.mode[: int(DURATION / 0.001)] == MODES.index("normal")).all()
 
 
+def test_silent_sensor_and_dry_run_through_the_cli(scene):
+    base = [sys.executable, "-m", "odv", "run", "fr3_mass", "--robot", "franka",
+            "--robot-host", scene["robot"], "--realtime", "ignore", "--dry-run"]
+    r = subprocess.run(base + ["--ft", scene["ft"]], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "nothing moved" in r.stdout and "0 lost" in r.stdout
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    r = subprocess.run(base + ["--ft", f"netft://127.0.0.1:{port}?timeout=0.2"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr == (f"error: F/T sensor at 127.0.0.1:{port} sent no RDT sample within "
+                        "0.2 s\n")
+
+
 def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     sc = load_scenario("fr3_mass", ["run.duration=0.6"])
     robot, client = _connect(scene)
@@ -118,6 +136,7 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     finally:
         client.close()
         robot.close()
+        os.kill(scene["process"].pid, signal.SIGUSR2)  # the sensor back for the next test
     _report("franky-sim loop, F/T killed", res)
     stale = [e for e in res.events if e.cause == "ft_stale" and e.kind == "fault"]
     assert stale, res.events
@@ -130,10 +149,14 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s, stop "
           f"reference at rest after {T_stop * 1e3:.0f} ms, holding from {held[0]:.3f} s; "
           f"events {res.events}")
-    assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 2) * 0.001
-    assert held.size and held[0] >= t_detect
-    v = np.linalg.norm(np.diff(res.p_E, axis=0), axis=1) / 0.001
-    assert v[res.t[1:] >= held[0] + 0.05].max() < 0.01  # E at rest, held (m/s)
+    # stale after stale_cycles periods without a sample (+ the signal's and the last
+    # datagram's way), and the stop reference at rest within 10 ms of the detection
+    assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 3) * 0.001
+    assert held.size and 0.0 <= held[0] - t_detect <= 0.010 + 1e-9
+    # held: E stays where the stop left it (the operator still pulls on a stiff arm)
+    drift = np.linalg.norm(res.p_E[res.t >= held[0]] - res.p_E[res.t >= held[0]][0], axis=1)
+    print(f"E within {drift.max() * 1e3:.2f} mm of the held pose")
+    assert drift.max() < 0.002
 
 
 class _WrongVersionServer:
@@ -155,16 +178,21 @@ class _WrongVersionServer:
         self.thread.start()
 
     def _serve(self):
-        try:
-            c, _ = self.sock.accept()
-        except OSError:
-            return
-        with c:
-            c.settimeout(5)
-            cmd, cid, size = struct.unpack("<III", c.recv(12))
-            c.recv(size - 12)
-            c.sendall(struct.pack("<III", cmd, cid, 12 + 8) + struct.pack("<HH4x", 1, 1))
-            time.sleep(0.5)
+        while True:  # odv probes the port first (a connection that sends nothing)
+            try:
+                c, _ = self.sock.accept()
+            except OSError:
+                return
+            with c:
+                c.settimeout(5)
+                head = c.recv(12, socket.MSG_WAITALL)
+                if len(head) < 12:
+                    continue
+                cmd, cid, size = struct.unpack("<III", head)
+                c.recv(size - 12, socket.MSG_WAITALL)  # the client's version and UDP port
+                c.sendall(struct.pack("<III", cmd, cid, 12 + 8) + struct.pack("<HH4x", 1, 1))
+                time.sleep(0.5)
+                return
 
     def close(self):
         self.sock.close()
@@ -183,24 +211,6 @@ def test_wrong_protocol_version_is_one_line():
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith(f"error: robot {server.host}: wrong libfranka protocol version")
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
-
-
-def test_silent_sensor_and_dry_run_through_the_cli(scene):
-    base = [sys.executable, "-m", "odv", "run", "fr3_mass", "--robot", "franka",
-            "--robot-host", scene["robot"], "--realtime", "ignore", "--dry-run"]
-    r = subprocess.run(base + ["--ft", scene["ft"]], capture_output=True, text=True,
-                       timeout=120)
-    assert r.returncode == 0, r.stderr
-    assert "nothing moved" in r.stdout and "0 lost" in r.stdout
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    r = subprocess.run(base + ["--ft", f"netft://127.0.0.1:{port}?timeout=0.2"],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2
-    assert r.stderr == (f"error: F/T sensor at 127.0.0.1:{port} sent no RDT sample within "
-                        "0.2 s\n")
 
 
 def test_a_protocol_error_ends_the_run_cleanly(scene):

@@ -13,7 +13,8 @@ After every step the sensor's reading goes out as an ATI Net F/T would send it
 client's tare must remove).
 
 ``python -m odv.driver.franky_scene SCENARIO [--silence-ft-at T]`` serves it and prints one
-JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T stream; it stops on
+JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T stream, SIGUSR2
+resumes it; it stops on
 SIGTERM, SIGINT or when its standard input closes. The scenario's robot must be odv's
 ``fr3`` (the same arm).
 """
@@ -96,6 +97,11 @@ class _Scene:
         self.F = np.zeros(6)
         self.phi = 0.0
         self.started = False
+        # load the operator's compiled kernels now: a first call in the physics thread when
+        # the client starts its motion would stall the stream past libfranka's timeout
+        d = sim.data
+        self.operator.reset(d.site_xpos[self.iH].copy(), 0.0)
+        self.operator.step(d.site_xpos[self.iH].copy(), np.zeros(3), 0.0, 0.0)
 
     def _heading(self) -> float:
         R = self.sim.data.site_xmat[self.iE]
@@ -137,7 +143,7 @@ class _Scene:
 def serve(scenario: Scenario, silence_ft_at: float | None = None,
           stop: threading.Event | None = None, ready=None, emulators: list | None = None) -> None:
     """Run the scene until ``stop`` is set; ``ready(robot_host, ft_url)`` once it serves;
-    the emulator is appended to ``emulators`` (SIGUSR1 silences it)."""
+    the emulator is appended to ``emulators``."""
     from franky_sim import SimulationServer
     from franky_sim.mujoco_simulator import MujocoSimulator
 
@@ -186,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
 
     scene_emulator: list = []
     signal.signal(signal.SIGUSR1, lambda *_: scene_emulator and scene_emulator[0].silence())
+    signal.signal(signal.SIGUSR2, lambda *_: scene_emulator and scene_emulator[0].resume())
     serve(scenario, args.silence_ft_at, stop, ready, scene_emulator)
     return 0
 

@@ -197,10 +197,10 @@ def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None, q: Array,
         cycle.control(q, qd, X, use_estimate=False)
         cycle.hold(qd)
         cycle.robot.evaluate(q)
-    if sup is not None:
+    if sup is not None:  # a normal period, then a stale sensor: the stop and the hold
         sup.start(q)
-        for k in range(3):
-            sup.step(q, qd, F, k * cycle.dt, k)
+        for k in range(sup.params.stale_cycles + 5):
+            sup.step(q, qd, F, k * cycle.dt, 0)
 
 
 def _alloc(steps: int, n: int) -> DriverResult:

@@ -257,8 +257,8 @@ class NetFTEmulator:
                 continue
             try:
                 data, addr = self._sock.recvfrom(64)
-            except OSError:
-                return
+            except OSError:  # e.g. ICMP "port unreachable" after a client went away
+                continue
             if len(data) != _REQUEST.size:
                 continue
             header, cmd, _count = _REQUEST.unpack(data)
@@ -296,6 +296,11 @@ class NetFTEmulator:
         """Stop streaming, as a sensor whose cable was pulled."""
         with self._lock:
             self._silent = True
+
+    def resume(self) -> None:
+        """Stream again after :meth:`silence` (the cable plugged back in)."""
+        with self._lock:
+            self._silent = False
 
     @property
     def streaming(self) -> bool:
