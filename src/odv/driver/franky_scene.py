@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 import threading
@@ -88,43 +87,36 @@ class _Scene:
         self.dt = float(m.opt.timestep)
         self.operator = Operator(scenario.operator, self.dt)
         self.iH = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "H")
-        self.iE = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "E")
         self.body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
         sf = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
         sn = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")
         self.adr_f, self.adr_n = int(m.sensor_adr[sf]), int(m.sensor_adr[sn])
         self.vel6 = np.zeros(6)
         self.F = np.zeros(6)
-        self.phi = 0.0
         self.started = False
         # load the operator's compiled kernels now: a first call in the physics thread when
         # the client starts its motion would stall the stream past libfranka's timeout
         d = sim.data
-        self.operator.reset(d.site_xpos[self.iH].copy(), 0.0)
-        self.operator.step(d.site_xpos[self.iH].copy(), np.zeros(3), 0.0, 0.0)
-
-    def _heading(self) -> float:
-        R = self.sim.data.site_xmat[self.iE]
-        a = math.atan2(R[3], R[0])
-        self.phi += (a - self.phi + math.pi) % (2.0 * math.pi) - math.pi
-        return self.phi
+        p, R = d.site_xpos[self.iH].copy(), d.site_xmat[self.iH].reshape(3, 3).copy()
+        self.operator.reset(p, R)
+        self.operator.step(p, R, np.zeros(3), np.zeros(3))
 
     def before(self, sim) -> None:
         m, d = sim.model, sim.data
         self.mj.mj_forward(m, d)
-        phi = self._heading()
         if self.server.robot_servers[0].current_motion_id == 0:
             # no motion running (before the client's torque control, or after it): the
             # operator holds the object still and leaves it to the robot
             d.xfrc_applied[self.body] = 0.0
             self.started = False
             return
+        p_OH, R_OH = d.site_xpos[self.iH], d.site_xmat[self.iH]
         if not self.started:  # a run starts: the operator's plan starts from where H is
-            self.operator.reset(d.site_xpos[self.iH].copy(), phi)
+            self.operator.reset(p_OH.copy(), R_OH.reshape(3, 3).copy())
             self.started = True
+        # mj_objectVelocity: [w; v] of H in world axes
         self.mj.mj_objectVelocity(m, d, self.mj.mjtObj.mjOBJ_SITE, self.iH, self.vel6, 0)
-        p_OH = d.site_xpos[self.iH]
-        F = self.operator.step(p_OH, self.vel6[3:6], phi, float(self.vel6[2]))
+        F = self.operator.step(p_OH, R_OH, self.vel6[3:6], self.vel6[0:3])
         xfrc = d.xfrc_applied[self.body]
         xfrc[:3] = F[:3]
         xfrc[3:] = F[3:] + np.cross(p_OH - d.xipos[self.body], F[:3])
