@@ -7,7 +7,8 @@
    mass (impedance scaled with it, so natural frequencies and damping ratios stay Table III's).
 4. What disturbance cancellation and handling-force compensation do (E2), with delay.
 5. The rod identified in simulation, and E2 run with the identified parameters.
-6. ``report.md``: every figure, and each claim of the paper beside odv's result.
+6. The method on 6- and 7-joint arms in 3-D (odv.experiments.report_3d).
+7. ``report.md``: every figure, and each claim of the paper beside odv's result.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from odv.config import write_atomic
+from odv.experiments import report_3d
 from odv.experiments.outputs import metrics_table, to_json, write_run
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import Scenario, load_scenario
@@ -212,11 +214,11 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    _say("[1/6] 1-DOF analysis (Figs. 7, 8, stability map)")
+    _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")
     write_one_dof_results(out / "one_dof")
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
-    _say("[2/6] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
+    _say("[2/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
     duration = 3.0 if quick else None
     jobs = []
     for name in ("E1", "E2"):
@@ -226,7 +228,7 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
                  for sensor in SENSORS for method in ESTIMATORS]
     runs = dict(_pool_map(_main_run, jobs))
 
-    _say("[3/6] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
+    _say("[3/7] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
     delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
     masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
     easy_rows = easy_instability_study(1.5 if quick else 3.0, delays, masses)
@@ -235,20 +237,24 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
                                                          "filter_and_gains": cond_rows}))
 
-    _say("[4/6] disturbance cancellation and handling-force compensation (E2)")
+    _say("[4/7] disturbance cancellation and handling-force compensation (E2)")
     feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
     write_atomic(out / "controller_features.json", to_json(feat_rows))
 
-    _say("[5/6] identification of the rod, and E2 with the identified parameters")
+    _say("[5/7] identification of the rod, and E2 with the identified parameters")
     ident = identification_case(3.0 if quick else 6.0)
     write_atomic(out / "identification.json", to_json(ident))
 
-    _say("[6/6] report.md")
+    _say("[6/7] the method on 6- and 7-joint arms in 3-D")
+    arms = report_3d.study(out, quick)
+
+    _say("[7/7] report.md")
     summary = {"runs": runs, "easy_instability": easy_rows, "e1_conditions": cond_rows,
-               "controller_features": feat_rows, "identification": ident}
+               "controller_features": feat_rows, "identification": ident, "arms_3d": arms}
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
-                                                    feat_rows, quick) + ident_markdown(ident))
+                                                    feat_rows, quick) + ident_markdown(ident)
+                 + report_3d.markdown(arms))
     _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
 
