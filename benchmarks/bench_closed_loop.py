@@ -1,7 +1,7 @@
 """The compiled closed loop (odv.experiments.runner.run_scenario: plant with the operator's
 hand, F/T sensor, encoders, control cycle, log) against bare MuJoCo stepping the same model
-for the same number of physics steps, on the SCARA (E2, 10 s) and on the 7-joint arm
-(panda_mass, 4 s).
+for the same number of physics steps, on the SCARA (E2, 10 s) and on the 7-joint testbed
+(E2_3D: the paper's rod on the Panda-class arm in 3-D, 8 s).
 
 Bare MuJoCo is the plant's own MjModel/MjData (odv.experiments.runner.make_plant: same MJCF,
 object, integrator and timestep) stepped by ``mj_step`` in a compiled loop (MuJoCo's C function
@@ -44,7 +44,7 @@ from odv.sim import kernels as SK
 from odv.sim import loop as SL
 
 TARGET = 1.5
-ROBOTS = (("scara", "E2", 10.0), ("panda (7 joints)", "panda_mass", 4.0))
+ROBOTS = (("scara", "E2", 10.0), ("panda, 7 joints", "E2_3D", 8.0))
 
 
 @njit

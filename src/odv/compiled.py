@@ -95,13 +95,23 @@ def _readable(path: Path) -> bool:
         return False
 
 
+#: packages above the core: their modules feed compiled code only if they compile some
+_UPPER = ("experiments", "cli", "analysis")
+
+
 def _sources_digest() -> str:
-    """A digest of every source file of odv (what the compiled kernels are made of)."""
+    """A digest of the source files the compiled kernels can be made of: every file of the
+    core, and the files of the upper packages that use numba (a report or a figure module
+    changing does not make the kernels stale)."""
     h = hashlib.sha1()
     root = Path(__file__).parent
     for p in sorted(root.rglob("*.py")):
-        h.update(p.relative_to(root).as_posix().encode())
-        h.update(p.read_bytes())
+        rel = p.relative_to(root)
+        text = p.read_bytes()
+        if rel.parts[0] in _UPPER and b"numba" not in text:
+            continue
+        h.update(rel.as_posix().encode())
+        h.update(text)
     return h.hexdigest()
 
 
