@@ -98,7 +98,7 @@ def make_plant(scenario: Scenario):
 
     rp, obj = scenario.run, scenario.object
     plant = Plant(scenario.robot.model, physics_dt=rp.physics_dt, integrator=rp.integrator,
-                  q0=rp.q0, testbed=scenario.testbed)
+                  q0=rp.q0, testbed=scenario.testbed, site=scenario.robot.site)
     if obj.mass is not None:
         plant.set_object_inertial(obj.mass, obj.p_EB_E, obj.inertia_B, obj.R_EB)
     B = plant.site_pose("B")

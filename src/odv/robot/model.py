@@ -8,7 +8,8 @@ functions (odv.robot.kernel), from Python (:meth:`evaluate`) or from compiled co
 
 The packaged models (``odv.robot.models``): ``scara`` (the paper's planar SCARA holding the
 rod), ``panda`` (7 joints, Franka Panda / FR3 class), ``ur5e`` (6 joints, UR5e class). Any
-other MJCF loads by path.
+other MJCF loads by path, and so does a URDF (odv.robot.urdf adds the object, the sensor and
+the motors; ``site`` then names the flange link, by default the last link of the chain).
 
 Conventions a model file follows (the packaged ones' README): each controlled joint is a
 hinge or slide driven by one ``<motor>`` (gear 1, ``ctrlrange`` = the torque limit); the
@@ -44,17 +45,18 @@ def packaged_models() -> list[str]:
 
 
 def model_path(name_or_path: str) -> str:
-    """A packaged model's file (``"panda"``) or an MJCF path, checked to exist."""
+    """A packaged model's file (``"panda"``), or an MJCF or URDF path, checked to exist."""
     packaged = resources.files("odv.robot") / "models" / f"{name_or_path}.xml"
     if packaged.is_file():
         return str(packaged)
     p = Path(name_or_path)
-    if p.suffix == ".xml" and p.is_file():
+    if p.suffix in (".xml", ".urdf") and p.is_file():
         return str(p)
-    if p.suffix == ".xml":
-        raise ParameterError("model", "no such MJCF file", name_or_path)
+    if p.suffix in (".xml", ".urdf"):
+        raise ParameterError("model", f"no such {'URDF' if p.suffix == '.urdf' else 'MJCF'} "
+                             "file", name_or_path)
     names = ", ".join(packaged_models())
-    raise ParameterError("model", f"not an MJCF file or a packaged model ({names})",
+    raise ParameterError("model", f"not an MJCF or URDF file or a packaged model ({names})",
                          name_or_path)
 
 
@@ -83,11 +85,17 @@ class RobotModel:
     def __init__(self, path: str = "scara", joints: tuple[str, ...] | None = None,
                  site: str = "E") -> None:
         self.path = model_path(path)
-        try:
-            self.model = mujoco.MjModel.from_xml_path(self.path)
-        except ValueError as err:  # MuJoCo's parser: one line
-            raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
-                                 self.path) from None
+        if self.path.endswith(".urdf"):  # the flange link named by ``site`` carries E
+            from odv.robot.urdf import load_urdf
+
+            self.model = load_urdf(self.path, None if site == "E" else site)
+            site = "E"
+        else:
+            try:
+                self.model = mujoco.MjModel.from_xml_path(self.path)
+            except ValueError as err:  # MuJoCo's parser: one line
+                raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
+                                     self.path) from None
         m = self.model
         self.data = mujoco.MjData(m)
         try:

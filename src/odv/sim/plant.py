@@ -82,7 +82,8 @@ class Plant:
     ``robot``: a packaged model name (``scara``, ``panda``, ``ur5e``) or an MJCF path.
     ``physics_dt``: MuJoCo timestep (s, default 0.5 ms). ``integrator``: ``implicitfast``
     (default, see docs/testbed_model.md), ``RK4``, ``implicit`` or ``Euler``. ``q0``: the
-    initial joint positions (default: the model's keyframe ``home``, else its qpos0).
+    initial joint positions (default: the model's keyframe ``home``, else its qpos0). ``site``:
+    the sensor's site E (for a URDF: the flange link, odv.robot.urdf).
     """
 
     def __init__(
@@ -92,10 +93,11 @@ class Plant:
         integrator: str = "implicitfast",
         q0: ArrayLike | None = None,
         testbed: TestbedParams | None = None,
+        site: str = "E",
     ) -> None:
         self.physics_dt = val.positive("physics_dt", physics_dt, "s")
         integrator = val.one_of("integrator", integrator, INTEGRATORS)
-        self.robot = RobotModel(robot)  # parses the file; the plant steps its own MjData
+        self.robot = RobotModel(robot, site=site)  # the plant steps its own MjData
         self.model = m = self.robot.model
         self._qadr, self._dadr = self.robot.qadr, self.robot.dadr
         if testbed is not None and testbed.compliant_flange:
@@ -212,8 +214,11 @@ class Plant:
         self.model.body_iquat[b] = quat_from_R(axes)
         self.model.body_sameframe[b] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
         self.object_mass = m
-        mujoco.mj_setConst(self.model, self.data)
-        mujoco.mj_forward(self.model, self.data)
+        d = self.data
+        qpos, qvel = d.qpos.copy(), d.qvel.copy()
+        mujoco.mj_setConst(self.model, d)  # computed at qpos0, which it leaves in d.qpos
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        mujoco.mj_forward(self.model, d)
 
     def set_layout(self, R_EB: ArrayLike, p_EB_E: ArrayLike, R_EG: ArrayLike,
                    p_EG_E: ArrayLike, p_EH_E: ArrayLike) -> None:
