@@ -228,8 +228,7 @@ def _findings(by: dict) -> list[str]:
         f"{f('E1_3D_dob', 'hand_path_nrms')} (E1_3D) of its excursion off the ideal object's "
         "(target 5 %). E1_3D misses it as E1 does on the SCARA, and the Q filter's lag is "
         "what limits it: with Q at 30 Hz instead of Table III's 10 Hz the hand path is "
-        f"{f('E1_3D_dob_Q30Hz', 'hand_path_nrms')} (the controller's bandwidth and the "
-        "sensor's delay change it by less than 0.5 %).")
+        f"{f('E1_3D_dob_Q30Hz', 'hand_path_nrms')} of its excursion.")
     out.append(
         f"- *DOB and easy.* The easy estimate ignores the object's inertia: its force error is "
         f"{f('E1_3D_easy', 'force_nrms_vs_filtered')} in E1_3D, "
