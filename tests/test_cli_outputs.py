@@ -239,7 +239,7 @@ def test_sigterm_stops_a_long_simulation(tmp_path):
 
 
 def test_ctrl_c_stops_reproduce_and_its_workers(tmp_path):
-    proc = _start(["reproduce", "--quick", "--out", "res"], tmp_path, "[2/6]")
+    proc = _start(["reproduce", "--quick", "--out", "res"], tmp_path, "[2/")
     deadline = time.monotonic() + 60
     while len(_session(proc)) < 3:  # odv, multiprocessing's tracker, a worker running E1
         assert proc.poll() is None and time.monotonic() < deadline
