@@ -101,7 +101,7 @@ def test_wrong_shapes_are_refused(q):
 
 
 def test_bad_files_and_names_are_one_line_errors(tmp_path):
-    with pytest.raises(ParameterError, match="not an MJCF file or a packaged model"):
+    with pytest.raises(ParameterError, match="not an MJCF or URDF file or a packaged model"):
         RobotModel("no_such_robot")
     with pytest.raises(ParameterError, match="no such MJCF file"):
         RobotModel(str(tmp_path / "x.xml"))
