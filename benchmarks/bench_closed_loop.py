@@ -66,8 +66,9 @@ def _replay(step, m, d, ctrl, xfrc, act, body, u_ctrl, u_xfrc):
 
 
 @njit
-def _record_loop(IP, IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, site_xpos,
-                 site_xmat, xipos, xfrc, sensordata, vel6, W, O, RI, CO, steps, u_ctrl, u_xfrc):
+def _record_loop(IP, IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl,
+                 site_xpos, site_xmat, xipos, xfrc, sensordata, vel6, W, O, RI, CO, steps,
+                 u_ctrl, u_xfrc):
     """The periods of runner.run_loop (plant, then the control cycle; the log, which changes
     no state, left out), with the physics substeps of SL.plant_period spelled out so that the
     inputs of each physics step can be recorded; the end of the period is SL.plant_period
@@ -97,8 +98,8 @@ def _record_loop(IP, IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, c
             r += 1
             ccall(IP[SL.I_STEP2], (m, d))
             PS[SL.PS_TIME] += h
-        SL.plant_period(IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl,
-                        site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
+        SL.plant_period(IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias,
+                        ctrl, site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
         cycle_step(W, O, RI, ES[qm:qm + n], ES[qdm:qdm + n], FTS[SK.FTS_OUT:SK.FTS_OUT + 6])
         for i in range(n):
             PS[tau + i] = W[ktau + i]
@@ -116,9 +117,9 @@ def record_inputs(sc):
     IP0 = run.IP.copy()
     IP0[SL.I_SUBSTEPS] = 0
     IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES = run.plant_arrays()
-    _record_loop(IP, IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, d.qpos, d.qvel, d.ctrl,
-                 d.site_xpos, d.site_xmat, d.xipos, d.xfrc_applied, d.sensordata, run.scratch,
-                 cyc.W, cyc.O, cyc.robot.RI, run.CO, rp.n_steps, u_ctrl, u_xfrc)
+    _record_loop(IP, IP0, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, d.qpos, d.qvel, d.qfrc_bias,
+                 d.ctrl, d.site_xpos, d.site_xmat, d.xipos, d.xfrc_applied, d.sensordata,
+                 run.scratch, cyc.W, cyc.O, cyc.robot.RI, run.CO, rp.n_steps, u_ctrl, u_xfrc)
     return u_ctrl, u_xfrc, d.qpos[run.plant._qadr].copy(), d.qvel[run.plant._dadr].copy()
 
 
@@ -135,8 +136,8 @@ def _check_recording(res, u_ctrl, q_end, substeps: int) -> float:
 
 
 @njit
-def _plant_only(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, site_xpos,
-                site_xmat, xipos, xfrc, sensordata, vel6, taus):
+def _plant_only(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl,
+                site_xpos, site_xmat, xipos, xfrc, sensordata, vel6, taus):
     """The plant periods of the closed loop alone (MuJoCo with the operator's hand, F/T
     sensor, encoders: SL.plant_period) under the torques the control cycle computed."""
     n = IP[SL.I_N]
@@ -144,8 +145,8 @@ def _plant_only(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, s
     for k in range(taus.shape[0]):
         for i in range(n):
             PS[tau + i] = taus[k, i]
-        SL.plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl,
-                        site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
+        SL.plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias,
+                        ctrl, site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
 
 
 def _stats(x) -> dict:
@@ -212,8 +213,8 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
     def plant_only():
         run = prepare(sc)
         pd = run.plant.data
-        args = (*run.plant_arrays(), pd.qpos, pd.qvel, pd.ctrl, pd.site_xpos, pd.site_xmat,
-                pd.xipos, pd.xfrc_applied, pd.sensordata, run.scratch, taus)
+        args = (*run.plant_arrays(), pd.qpos, pd.qvel, pd.qfrc_bias, pd.ctrl, pd.site_xpos,
+                pd.site_xmat, pd.xipos, pd.xfrc_applied, pd.sensordata, run.scratch, taus)
         t = time.perf_counter()
         _plant_only(*args)
         dt = time.perf_counter() - t

@@ -7,7 +7,8 @@
          (eq. 26)
       -> virtual model: one step (eqs. 2-10)                                 (odv.virtual)
       -> E's reference: the point E fixed in the virtual object G
-      -> model-following controller: joint torques                          (odv.control)
+      -> model-following controller: joint torques, or, with the position interface,
+         joint position and velocity targets for the robot's own servo       (odv.control)
 
 Each block owns its parameter and state arrays; :func:`cycle_step` runs them all in one
 compiled call on those arrays (the same kernels the blocks' own ``step`` methods run), so the
@@ -123,8 +124,8 @@ def cycle_step(W, O, RI, q, qd, F):
     _observe(W, O, RI, q, qd, F)
     _virtual(W, O)
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
-    TS.controller_step(Pk, Sk, RW, RI, q, 0, qd, 0, Sc, S_P_REF, S_R_REF, S_V_REF, S_A_REF, Sc,
-                       S_F_A_E_O_HAT, True)
+    TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, Sc, S_P_REF, S_R_REF, S_V_REF, S_A_REF, Sc,
+                    S_F_A_E_O_HAT, True)
 
 
 @njit(cache=True)
@@ -152,7 +153,7 @@ def stage_control(W, O, RI, q, qd, X, use_F):
     """The controller on the reference at X (p 0:3, R 3:12, V 12:18, A 18:24) with the robot
     as the last stage_observe evaluated it; with ``use_F`` the estimate is compensated."""
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
-    TS.controller_step(Pk, Sk, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, Sc, S_F_A_E_O_HAT, use_F)
+    TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, Sc, S_F_A_E_O_HAT, use_F)
 
 
 @njit(cache=True)
@@ -251,7 +252,8 @@ class ControlCycle:
     object where the real one is, C at G, zero estimate. ``step(q, qd, F_m_E) -> tau`` (N m).
     The signals of the last cycle stay readable (``F_Ba_B_hat``, ``F_a_E_O_hat``, ``p_ref``,
     ``R_ref``, ``V_ref``, ``A_ref``, ``tau``, ``bad_samples``) and the blocks are
-    ``observer``, ``vim``, ``controller``.
+    ``observer``, ``vim``, ``controller``. What a driver sends to the robot is ``interface``:
+    "torque" sends ``tau``, "position" sends ``q_cmd`` and ``qd_cmd`` (``tau`` is then 0).
     """
 
     def __init__(self, robot: RobotModel, virtual: VirtualObjectParams,
@@ -323,6 +325,8 @@ class ControlCycle:
         self.W, self.O = W, O
         self.O.setflags(write=False)
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
+        qc, qdc, _ = TS._s_targets(k.n, k.r)
+        self._q_cmd, self._qd_cmd = k.S[qc:qc + k.n], k.S[qdc:qdc + k.n]
 
     # ------------------------------------------------------------------ hot path
     def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike) -> Array:
@@ -404,7 +408,24 @@ class ControlCycle:
 
     @property
     def tau(self) -> Array:
+        """The joint torques of the last cycle (N m; zero with the position interface)."""
         return self._tau.copy()
+
+    @property
+    def interface(self) -> str:
+        """What the cycle sends to the robot: "torque" (``tau``) or "position" (``q_cmd``,
+        ``qd_cmd``: targets for the robot's own joint position servo)."""
+        return self.controller_params.interface
+
+    @property
+    def q_cmd(self) -> Array:
+        """The joint position targets of the last cycle (rad; position interface)."""
+        return self._q_cmd.copy()
+
+    @property
+    def qd_cmd(self) -> Array:
+        """The joint velocity targets of the last cycle (rad/s; position interface)."""
+        return self._qd_cmd.copy()
 
     @property
     def bad_samples(self) -> int:

@@ -42,7 +42,7 @@ from odv.robot import kernel as RK
 
 Array = NDArray[np.float64]
 
-__all__ = ["ControllerParams", "ModelFollowingController", "ControllerStatus"]
+__all__ = ["ControllerParams", "ModelFollowingController", "ControllerStatus", "INTERFACES"]
 
 #: the largest gain or rate a parameter may have: beyond it the discrete loop is meaningless
 MAX_BANDWIDTH_HZ = 1.0e4
@@ -51,6 +51,8 @@ MIN_MANIPULABILITY = 1e-3
 #: a measured joint position (rad) or rate (rad/s) beyond these is not a reading of a real arm
 MAX_ABS_Q = 100.0
 MAX_ABS_QD = 100.0
+#: what the cycle sends to the robot: joint torques, or joint position and velocity targets
+INTERFACES = ("torque", "position")
 
 
 def _flag(key: str, value: object) -> bool:
@@ -85,6 +87,12 @@ class ControllerParams:
     commands gravity compensation at the last good configuration minus ``nan_damping`` (1/s)
     times the mass matrix's diagonal times qd (no damping if qd itself is bad), "hold"
     repeats the last good torque.
+
+    ``interface``: what the cycle sends to the robot. "torque": the law above. "position":
+    joint targets for a robot's own position servo (admittance, docs/position_interface.md),
+    qd_cmd = J_S^+ B^T (V_ref + K e) + N z_v, K = 2 pi ``ik_bandwidth_hz``, q_cmd integrated;
+    |qd_cmd| at most ``target_speed_max`` (rad/s, the whole vector scaled), q_cmd inside the
+    joint ranges and at most ``target_lead_max`` (rad) from the measured position.
     """
 
     bandwidth_hz: float = 15.0
@@ -102,6 +110,10 @@ class ControllerParams:
     dls_damping_max: float = 0.03
     nan_policy: str = "damp"
     nan_damping: float = 10.0  # 1/s
+    interface: str = "torque"
+    ik_bandwidth_hz: float = 5.0
+    target_speed_max: float = 3.14  # rad/s
+    target_lead_max: float = 0.1  # rad
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -129,11 +141,18 @@ class ControllerParams:
         s(self, "dls_damping_max", _bounded("dls_damping_max", self.dls_damping_max, 0.0, 10.0))
         s(self, "nan_policy", v.one_of("nan_policy", self.nan_policy, ("damp", "hold")))
         s(self, "nan_damping", _bounded("nan_damping", self.nan_damping, -1e-300, 1e4, "1/s"))
+        s(self, "interface", v.one_of("interface", self.interface, INTERFACES))
+        s(self, "ik_bandwidth_hz",
+          _bounded("ik_bandwidth_hz", self.ik_bandwidth_hz, 0.0, hz, "Hz"))
+        s(self, "target_speed_max",
+          _bounded("target_speed_max", self.target_speed_max, 0.0, MAX_ABS_QD, "rad/s"))
+        s(self, "target_lead_max",
+          _bounded("target_lead_max", self.target_lead_max, 0.0, 1.0, "rad"))
 
     def check_rate(self, dt: float) -> None:
         """Refuse rates the sampled loop cannot render at period dt: w dt <= 0.63, i.e.
         every bandwidth at most 0.1 / dt (50 Hz at the paper's 2 ms)."""
-        for key in ("bandwidth_hz", "dob_cutoff_hz", "null_bandwidth_hz"):
+        for key in ("bandwidth_hz", "dob_cutoff_hz", "null_bandwidth_hz", "ik_bandwidth_hz"):
             hz = getattr(self, key)
             if hz * dt > 0.1:
                 raise ParameterError(key, f"must be <= {0.1 / dt:g} Hz at dt = {dt:g} s "
@@ -156,8 +175,8 @@ class ControllerParams:
 # from n (joints) and r (rendered directions): _p_blocks and _s_blocks, shared by Python and
 # the kernels.
 (P_N, P_R, P_DT, P_KP, P_KD, P_KN, P_DN, P_DOB_A, P_FFW, P_FSMOOTH, P_HFC, P_DC, P_W0, P_DLS,
- P_HOLD, P_NAN_D, P_LIM_MARGIN, P_LIM_GAIN) = range(18)
-P_HEAD = 18
+ P_HOLD, P_NAN_D, P_LIM_MARGIN, P_LIM_GAIN, P_IFACE, P_IK_K, P_QD_MAX, P_LEAD) = range(22)
+P_HEAD = 22
 (S_PRIMED, S_STEPS, S_SINGULAR, S_SATURATED, S_MANIP, S_SING_COUNT, S_SAT_COUNT,
  S_NONFINITE_COUNT, S_LIMIT_COUNT, S_HAVE_GOOD) = range(10)
 S_HEAD = 10
@@ -183,6 +202,14 @@ def _s_blocks(n, r):
     y = am + r * r
     z = y + r
     return t + (o + 9 * n, o + 10 * n, e, e + 6, js, am, y, z, z + n, z + 2 * n)
+
+
+@njit(cache=True, inline="always")
+def _s_targets(n, r):
+    """Offsets of the position interface's targets Q_CMD, QD_CMD (n each, after the blocks
+    of _s_blocks); the size of S."""
+    o = _s_blocks(n, r)[-1]
+    return o, o + n, o + 2 * n
 
 
 # ---------------------------------------------------------------- small dense algebra
@@ -302,53 +329,16 @@ def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_
                                   RI[RK.I_JDQ], RI[RK.I_M], RI[RK.I_C])
     S[S_STEPS] += 1.0
     # 1. task error and 2. commanded acceleration of E (6-D, in O)
-    for i in range(3):
-        S[e + i] = X[po + i] - RW[oP + i]
-    S[e + 3], S[e + 4], S[e + 5] = rotation_log(X, Ro, RW, oR)
+    _task_error(S, e, X, po, Ro, RW, oP, oR)
     kp, kd = P[P_KP], P[P_KD]
     for i in range(6):
         S[a6 + i] = (X[Ao + i] + kd * (X[Vo + i] - RW[oV + i]) + kp * S[e + i]) - RW[oD + i]
-    # 3. the rendered directions: J_S = B^T J
-    for i in range(r):
-        for k in range(n):
-            t = 0.0
-            for j in range(6):
-                t += P[basis + j * r + i] * RW[oJ + j * n + k]
-            S[js + i * n + k] = t
-    # manipulability (Yoshikawa) and the damping of the least squares
-    det = _gram_factor(S, js, am, n, r, 0.0)
-    w = math.sqrt(max(det, 0.0))
-    S[S_MANIP] = w
-    lam2 = 0.0
-    S[S_SINGULAR] = 0.0
-    if w < P[P_W0]:
-        ratio = w / P[P_W0]
-        lam2 = P[P_DLS] * P[P_DLS] * (1.0 - ratio * ratio)
-        S[S_SINGULAR] = 1.0
-        S[S_SING_COUNT] += 1.0
-        _gram_factor(S, js, am, n, r, lam2)
+    # 3. the rendered directions, damped least squares
+    _dls_factor(P, S, RW, oJ, n, r, basis, js, am)
     _project_rows(P, basis, r, S, a6, S, y)
     _pinv_apply(S, js, am, y, n, r, S, qddc)
     # null space: posture, damping, joint limits; z -= J_S^+ J_S z
-    kn, dn, margin, kl = P[P_KN], P[P_DN], P[P_LIM_MARGIN], P[P_LIM_GAIN]
-    near = False
-    for k in range(n):
-        qk = q[qo + k]
-        t = -kn * (qk - P[qpost + k]) - dn * qd[qdo + k]
-        hi, lo = P[qmax + k] - margin, P[qmin + k] + margin
-        if qk > hi:
-            t -= kl * (qk - hi)
-            near = True
-        elif qk < lo:
-            t -= kl * (qk - lo)
-            near = True
-        S[z + k] = t
-    if near:
-        S[S_LIMIT_COUNT] += 1.0
-    if n > r:
-        _null_project(S, js, am, y, n, r, z)
-        for k in range(n):
-            S[qddc + k] += S[z + k]
+    _null_space(P, S, q, qo, qd, qdo, n, r, P[P_KN], P[P_DN], P[P_LIM_GAIN], z, qddc)
     # 4. computed torque, friction at the reference joint rate
     _project_rows(P, basis, r, X, Vo, S, y)
     _pinv_apply(S, js, am, y, n, r, S, qdref)
@@ -399,6 +389,143 @@ def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_
         S[mdiag + k] = RW[oM + k * n + k]
     S[S_PRIMED] = 1.0
     S[S_HAVE_GOOD] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _task_error(S, e, X, po, Ro, RW, oP, oR):
+    """S[e:e+6] = [p_ref - p_OE; log(R_ref R_OE^T)] (m, rad; in O)."""
+    for i in range(3):
+        S[e + i] = X[po + i] - RW[oP + i]
+    S[e + 3], S[e + 4], S[e + 5] = rotation_log(X, Ro, RW, oR)
+
+
+@njit(cache=True, inline="always")
+def _dls_factor(P, S, RW, oJ, n, r, basis, js, am):
+    """J_S = B^T J into S[js:], and the factor of J_S J_S^T + lambda^2 I into S[am:], with
+    the damping scheduled on the manipulability (Yoshikawa's w, flagged and counted)."""
+    for i in range(r):
+        for k in range(n):
+            t = 0.0
+            for j in range(6):
+                t += P[basis + j * r + i] * RW[oJ + j * n + k]
+            S[js + i * n + k] = t
+    det = _gram_factor(S, js, am, n, r, 0.0)
+    w = math.sqrt(max(det, 0.0))
+    S[S_MANIP] = w
+    S[S_SINGULAR] = 0.0
+    if w < P[P_W0]:
+        ratio = w / P[P_W0]
+        lam2 = P[P_DLS] * P[P_DLS] * (1.0 - ratio * ratio)
+        S[S_SINGULAR] = 1.0
+        S[S_SING_COUNT] += 1.0
+        _gram_factor(S, js, am, n, r, lam2)
+
+
+@njit(cache=True)
+def command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
+    """The controller stage for the robot's interface: the torque law (controller_step) or
+    the joint targets of the position interface (targets_step); same arguments."""
+    if P[P_IFACE] != 0.0:
+        targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo)
+    else:
+        controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F)
+
+
+@njit(cache=True)
+def targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo):
+    """The position interface (admittance): joint targets from E's reference by damped
+    least-squares differential inverse kinematics, with the robot evaluated at (q, qd):
+
+        qd_cmd = J_S^+ B^T (V_ref + K e) + N z_v,   q_cmd <- q_cmd + qd_cmd dt
+
+    z_v: the null space's posture and joint-limit rates. qd_cmd is scaled down to
+    target_speed_max (all joints together: the direction of E's motion is kept), q_cmd kept
+    inside the joint ranges and within target_lead_max of q (the rate then is the step taken);
+    a non-finite rate holds the target. Targets in S[Q_CMD], S[QD_CMD]; the torque is 0."""
+    n, r = int(P[P_N]), int(P[P_R])
+    tmax, qmin, qmax, _, _, qpost, basis, _ = _p_blocks(n, r)
+    (tau, _, _, _, _, _, _, qdref, _, qgood, mdiag, e, a6, js, am, y, z, _, _) = _s_blocks(n, r)
+    qc, qdc, _ = _s_targets(n, r)
+    oP, oR, oJ, oM = RI[RK.I_POS], RI[RK.I_R], RI[RK.I_J], RI[RK.I_M]
+    S[S_STEPS] += 1.0
+    _task_error(S, e, X, po, Ro, RW, oP, oR)
+    k_ik = P[P_IK_K]
+    for i in range(6):
+        S[a6 + i] = X[Vo + i] + k_ik * S[e + i]
+    _dls_factor(P, S, RW, oJ, n, r, basis, js, am)
+    _project_rows(P, basis, r, S, a6, S, y)
+    _pinv_apply(S, js, am, y, n, r, S, qdref)
+    # null space (redundant arms): posture and joint limits as rates, z_v -= J_S^+ J_S z_v
+    _null_space(P, S, q, qo, qd, qdo, n, r, math.sqrt(P[P_KN]), 0.0,
+                math.sqrt(P[P_LIM_GAIN]), z, qdref)
+    # limits: finite, the speed, the joint ranges, the lead over the measured position
+    peak, bad = 0.0, False
+    for k in range(n):
+        x = S[qdref + k]
+        if not math.isfinite(x):
+            bad = True
+        elif abs(x) > peak:
+            peak = abs(x)
+    limited = False
+    scale = 1.0
+    if bad:
+        S[S_NONFINITE_COUNT] += 1.0
+        scale = 0.0
+    elif peak > P[P_QD_MAX]:
+        scale = P[P_QD_MAX] / peak
+        limited = True
+    dt, lead, step = P[P_DT], P[P_LEAD], P[P_QD_MAX] * P[P_DT]
+    for k in range(n):
+        x = S[qdref + k] * scale if scale != 0.0 else 0.0
+        old = S[qc + k]
+        t = old + x * dt
+        # within the lead of q, approached at the speed limit when further away
+        lo, hi = q[qo + k] - lead, q[qo + k] + lead
+        if t > hi:
+            t, limited = max(hi, old - step), True
+        elif t < lo:
+            t, limited = min(lo, old + step), True
+        if t > P[qmax + k]:  # the joint range, always
+            t, limited = P[qmax + k], True
+        elif t < P[qmin + k]:
+            t, limited = P[qmin + k], True
+        S[qc + k] = t
+        S[qdc + k] = (t - old) / dt
+        S[tau + k] = 0.0
+        S[qgood + k] = q[qo + k]
+        S[mdiag + k] = RW[oM + k * n + k]
+    S[S_SATURATED] = 1.0 if limited else 0.0
+    if limited:
+        S[S_SAT_COUNT] += 1.0
+    S[S_HAVE_GOOD] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _null_space(P, S, q, qo, qd, qdo, n, r, kn, dn, kl, z, out):
+    """S[out:out+n] += N z, z_k = -kn (q_k - q_post,k) - dn qd_k - kl (excursion of q_k into
+    the joint-limit margin) (N z only when n > r); counts the steps near a limit. Needs the
+    factor of _gram_factor."""
+    _, qmin, qmax, _, _, qpost, _, _ = _p_blocks(n, r)
+    js, am, y = _s_blocks(n, r)[13:16]
+    margin = P[P_LIM_MARGIN]
+    near = False
+    for k in range(n):
+        qk = q[qo + k]
+        t = -kn * (qk - P[qpost + k]) - dn * qd[qdo + k]
+        hi, lo = P[qmax + k] - margin, P[qmin + k] + margin
+        if qk > hi:
+            t -= kl * (qk - hi)
+            near = True
+        elif qk < lo:
+            t -= kl * (qk - lo)
+            near = True
+        S[z + k] = t
+    if near:
+        S[S_LIMIT_COUNT] += 1.0
+    if n > r:
+        _null_project(S, js, am, y, n, r, z)
+        for k in range(n):
+            S[out + k] += S[z + k]
 
 
 @njit(cache=True, inline="always")
@@ -458,6 +585,12 @@ def controller_fallback(P, S, RW, RI, qd, qdo, qd_ok):
     S[S_STEPS] += 1.0
     S[S_NONFINITE_COUNT] += 1.0
     S[S_PRIMED] = 0.0  # the disturbance observer cannot difference across the gap
+    if P[P_IFACE] != 0.0:  # the position interface holds its last target, at rest
+        qdc = _s_targets(n, r)[1]
+        for k in range(n):
+            S[qdc + k] = 0.0
+            S[tau + k] = 0.0
+        return
     if P[P_HOLD] != 0.0 and S[S_HAVE_GOOD] != 0.0:
         return
     oC = RI[RK.I_C]
@@ -499,6 +632,8 @@ class ModelFollowingController:
     measured joint positions (rad) and rates (rad/s); the reference pose, twist and
     acceleration of E in O; the estimated operator wrench at E in O (only for handling-force
     compensation). Returns the joint torques (N m), finite and within the robot's limits.
+    With ``params.interface = "position"`` the same step computes joint targets instead
+    (:meth:`targets`: finite, inside the joint ranges, within the speed limit).
     """
 
     def __init__(self, params: ControllerParams, robot, dt: float,
@@ -528,6 +663,9 @@ class ModelFollowingController:
         P[P_DLS], P[P_HOLD], P[P_NAN_D] = p.dls_damping_max, float(p.nan_policy == "hold"), \
             p.nan_damping
         P[P_LIM_MARGIN], P[P_LIM_GAIN] = p.joint_limit_margin, p.joint_limit_gain
+        P[P_IFACE] = float(p.interface == "position")
+        P[P_IK_K] = 2.0 * math.pi * p.ik_bandwidth_hz
+        P[P_QD_MAX], P[P_LEAD] = p.target_speed_max, p.target_lead_max
         tmax, qmin, qmax, visc, coul, _, basis_o, _ = blocks
         P[tmax:tmax + n] = robot.tau_max
         P[qmin:qmin + n] = np.where(np.isfinite(robot.q_min), robot.q_min, -1e300)
@@ -535,7 +673,7 @@ class ModelFollowingController:
         P[visc:visc + n] = robot.viscous
         P[coul:coul + n] = robot.coulomb
         P[basis_o:basis_o + 6 * r] = B.ravel()
-        self.S = np.zeros(_s_blocks(n, r)[-1])
+        self.S = np.zeros(_s_targets(n, r)[-1])
         self._X = np.zeros(24)
         self._F = np.zeros(6)
 
@@ -557,12 +695,27 @@ class ModelFollowingController:
         n = self.n
         S[b[9]:b[9] + n] = qa
         S[b[10]:b[10] + n] = np.diag(st.M)
-        S[b[0]:b[0] + n] = np.clip(st.c, -self.robot.tau_max, self.robot.tau_max)
+        if self.interface == "torque":
+            S[b[0]:b[0] + n] = np.clip(st.c, -self.robot.tau_max, self.robot.tau_max)
+        qc = _s_targets(n, self.r)[0]  # the position interface starts by holding q
+        S[qc:qc + n] = np.clip(qa, self.robot.q_min, self.robot.q_max)
         S[S_HAVE_GOOD] = 1.0
+
+    @property
+    def interface(self) -> str:
+        """"torque" (the output is ``tau``) or "position" (``q_cmd``, ``qd_cmd``)."""
+        return self.params.interface
+
+    def targets(self) -> tuple[Array, Array]:
+        """The position interface's last joint targets (q_cmd rad, qd_cmd rad/s), copies."""
+        qc, qdc, _ = _s_targets(self.n, self.r)
+        return self.S[qc:qc + self.n].copy(), self.S[qdc:qdc + self.n].copy()
 
     def step(self, q: ArrayLike, qd: ArrayLike, p_ref: ArrayLike, R_ref: ArrayLike,
              V_ref: ArrayLike, A_ref: ArrayLike, F_a_E_O_hat: ArrayLike | None = None,
              ) -> Array:
+        """One period; returns tau (N m; zero with the position interface, whose targets
+        :meth:`targets` returns)."""
         n = self.n
         qa, qda = float_array("q", q, (n,)), float_array("qd", qd, (n,))
         X = self._X
@@ -618,7 +771,7 @@ def _step(P, S, RW, RI, q, qd, X, F, use_F):
         fallback_at_last_good(P, S, RW, RI, qd, 0)
         return
     RK.robot_eval(RI, RW, q, 0, qd, 0)
-    controller_step(P, S, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, F, 0, use_F)
+    command_step(P, S, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, F, 0, use_F)
 
 
 @njit(cache=True)

@@ -125,20 +125,17 @@ def make_cycle(scenario: Scenario, robot: RobotModel | None = None) -> ControlCy
 
 
 @njit(cache=True)
-def run_loop(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, site_xpos, site_xmat,
-             xipos, xfrc, sensordata, warn, vel6, W, O, RI, CO, Pv, Sv, log, cols, every, k0,
-             k1):
+def run_loop(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl,
+             site_xpos, site_xmat, xipos, xfrc, sensordata, warn, vel6, W, O, RI, CO, Pv, Sv,
+             log, cols, every, k0, k1):
     """Control periods k0..k1-1 of the closed loop; returns (k_done, reason code)."""
     n = IP[SL.I_N]
-    tau = SL.ps_blocks(n)[0]
     qm, qdm = SK.es_blocks(n)[:2]
-    ktau = CO[7]
     for k in range(k0, k1):
-        SL.plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl,
-                        site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
+        SL.plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias,
+                        ctrl, site_xpos, site_xmat, xipos, xfrc, sensordata, vel6)
         cycle_step(W, O, RI, ES[qm:qm + n], ES[qdm:qdm + n], FTS[SK.FTS_OUT:SK.FTS_OUT + 6])
-        for i in range(n):
-            PS[tau + i] = W[ktau + i]
+        deliver(IP, PS, W, CO)
         row, energy = -1, 0.0
         if k % every == 0:
             row, energy = k // every, VK.vim_energy(Pv, Sv)
@@ -149,17 +146,34 @@ def run_loop(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, site
     return k1, 0
 
 
+@njit(cache=True)
+def deliver(IP, PS, W, CO):
+    """The cycle's output to the robot, as a driver sends it: the torques, or with the
+    robot's own servo (IP[I_SERVO]) the joint position and velocity targets."""
+    n = IP[SL.I_N]
+    if IP[SL.I_SERVO] != 0:
+        qc, qdc, _ = SL.ps_targets(n, IP[SL.I_TAU_DELAY])
+        for i in range(n):
+            PS[qc + i] = W[CO[8] + i]
+            PS[qdc + i] = W[CO[9] + i]
+    else:
+        tau = SL.ps_blocks(n)[0]
+        for i in range(n):
+            PS[tau + i] = W[CO[7] + i]
+
+
 def _cycle_offsets(cycle: ControlCycle) -> np.ndarray:
     """Where log_period finds the cycle's signals in its workspace W: E's reference position,
     the reference rotation, F_Ba_B_hat, the observer's filtered signals and inputs, the VIM's
-    G, (unused), the controller's torque."""
+    G, (unused), the controller's torque, its joint position and velocity targets."""
     O = cycle.O
     k = cycle.controller
-    from odv.control.task_space import _s_blocks
+    from odv.control.task_space import _s_blocks, _s_targets
 
+    qc, qdc, _ = _s_targets(k.n, k.r)
     return np.array([O[1] + S_P_REF, O[1] + S_R_REF, O[1] + S_F_BA_B_HAT, O[3] + OK.S_Y,
                      O[3] + OK.S_U, O[5] + VK.S_Y, -1,
-                     O[7] + _s_blocks(k.n, k.r)[0]], dtype=np.int64)
+                     O[7] + _s_blocks(k.n, k.r)[0], O[7] + qc, O[7] + qdc], dtype=np.int64)
 
 
 _A = np.ndarray
@@ -192,12 +206,17 @@ class Run:
         return int(self.IP[SL.I_N])
 
     def se(self, name: str) -> np.ndarray:
-        """A view of the per-joint signal ``name``: tau (the torque the next period applies),
-        qm, qdm (the encoders' readings and velocity estimate), qt, qdt (the truth)."""
+        """A view of the per-joint signal ``name``: tau (the torque the next period applies;
+        with the robot's own servo, the torque it applied last), qm, qdm (the encoders'
+        readings and velocity estimate), qt, qdt (the truth), q_cmd, qd_cmd (the targets the
+        servo follows)."""
         if name == "qm":
             return self.encoders.q
         if name == "qdm":
             return self.encoders.qd
+        if name in ("q_cmd", "qd_cmd"):
+            o = SL.ps_targets(self.n, int(self.IP[SL.I_TAU_DELAY]))[name == "qd_cmd"]
+            return self.PS[o:o + self.n]
         o = SL.ps_blocks(self.n)[("tau", "qt", "qdt").index(name)]
         return self.PS[o:o + self.n]
 
@@ -219,8 +238,8 @@ class Run:
     def plant_period(self) -> None:
         """The plant over one period with the torque se("tau"), then the sensors."""
         d = self.plant.data
-        SL.plant_period(*self.plant_arrays(), d.qpos, d.qvel, d.ctrl, d.site_xpos, d.site_xmat,
-                        d.xipos, d.xfrc_applied, d.sensordata, self.scratch)
+        SL.plant_period(*self.plant_arrays(), d.qpos, d.qvel, d.qfrc_bias, d.ctrl, d.site_xpos,
+                        d.site_xmat, d.xipos, d.xfrc_applied, d.sensordata, self.scratch)
 
     def log_period(self, k: int) -> int:
         """Log period k (every ``run.log_every``-th) and check divergence; returns the code."""
@@ -287,7 +306,7 @@ def prepare(scenario: Scenario) -> Run:
     IP[SL.I_QADR:SL.I_QADR + n] = plant._qadr
     IP[SL.I_QADR + n:SL.I_QADR + 2 * n] = plant._dadr
     IP[SL.I_QADR + 2 * n:SL.I_QADR + 3 * n] = plant._act
-    FP = np.zeros(SL.F_SIZE)
+    FP = np.zeros(SL.fp_servo(n)[-1])
     FP[SL.F_H] = rp.physics_dt
     FP[SL.F_MAX_QD], FP[SL.F_MAX_ERR] = rp.max_joint_speed, rp.max_tracking_error
     FP[SL.F_R_EB:SL.F_R_EB + 9] = np.asarray(scenario.object.R_EB).ravel()
@@ -301,7 +320,11 @@ def prepare(scenario: Scenario) -> Run:
         if tb.actuator_bandwidth_hz > 0.0 else 0.0
     tau = SL.ps_blocks(n)[0]
     applied, line, size = SL.ps_drive(n, tb.torque_delay_steps)
-    PS = np.zeros(size)
+    qc = SL.ps_targets(n, tb.torque_delay_steps)[0]
+    PS = np.zeros(SL.ps_targets(n, tb.torque_delay_steps)[-1])
+    PS[qc:qc + n] = q0  # the servo's first target: hold still
+    if cycle.interface == "position":
+        _servo_arrays(scenario, plant, IP, FP)
     PS[SL.PS_TIME] = d.time
     PS[SL.PS_PHI] = plant.phi_E
     # the first period: the controller's own gravity compensation (also what the drive and
@@ -313,6 +336,24 @@ def prepare(scenario: Scenario) -> Run:
     result = RunResult(scenario, log, rendered=_rendered_components(cycle, R_OB))
     return Run(scenario, plant, cycle, operator, sensor, encoders, log, result,
                IP, FP, PS, cols, _cycle_offsets(cycle), np.zeros(15))
+
+
+def _servo_arrays(scenario: Scenario, plant: Plant, IP: np.ndarray, FP: np.ndarray) -> None:
+    """The robot's own joint position servo on (odv.sim.servo): its gains from the plant's
+    joint inertias at the start (with the real object) and the motors' torque limits."""
+    import mujoco
+
+    from odv.sim.servo import servo_gains
+
+    n = plant.n
+    m, d = plant.model, plant.data
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    IP[SL.I_SERVO] = 1
+    kp, kd, kv, tm, _ = SL.fp_servo(n)
+    FP[kp:kp + n], FP[kd:kd + n], FP[kv:kv + n] = servo_gains(scenario.servo,
+                                                              np.diag(M)[plant._dadr])
+    FP[tm:tm + n] = plant.tau_limit
 
 
 def _rendered_components(cycle: ControlCycle, R_OB: np.ndarray) -> tuple[str, ...]:
@@ -350,10 +391,10 @@ def run_scenario(
     t_loop = time.perf_counter()
     while k < steps and code == 0:
         k_end = min(steps, k + chunk)
-        k, code = run_loop(*arrays, d.qpos, d.qvel, d.ctrl, d.site_xpos, d.site_xmat, d.xipos,
-                           d.xfrc_applied, d.sensordata, d.warning.number, run.scratch, cyc.W,
-                           cyc.O, cyc.robot.RI, run.CO, cyc.vim.P, cyc.vim.S, run.log.data,
-                           run.cols, every, k, k_end)
+        k, code = run_loop(*arrays, d.qpos, d.qvel, d.qfrc_bias, d.ctrl, d.site_xpos,
+                           d.site_xmat, d.xipos, d.xfrc_applied, d.sensordata, d.warning.number,
+                           run.scratch, cyc.W, cyc.O, cyc.robot.RI, run.CO, cyc.vim.P,
+                           cyc.vim.S, run.log.data, run.cols, every, k, k_end)
         run.log.n = (k + every - 1) // every
         if progress is not None and code == 0 and k % chunk == 0:
             progress(k / steps)

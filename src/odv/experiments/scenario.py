@@ -2,8 +2,8 @@
 
 Every block's parameters are a section of the file (``[robot]``, ``[object]``,
 ``[virtual_object]``, ``[observer]``, ``[controller]``, ``[sensor]``, ``[encoders]``,
-``[operator]``, ``[supervisor]``, ``[testbed]``); ``[run]`` holds the rates, the duration and
-the initial configuration. Unknown keys are
+``[operator]``, ``[supervisor]``, ``[testbed]``, ``[servo]``); ``[run]`` holds the rates, the
+duration and the initial configuration. Unknown keys are
 rejected with the nearest valid key, every error names its dotted key and the file.
 """
 
@@ -26,6 +26,7 @@ from odv.estimation.observer import ObserverParams
 from odv.safety.supervisor import SupervisorParams
 from odv.sim.operator import OperatorParams
 from odv.sim.sensors import EncoderParams, ForceTorqueSensorParams
+from odv.sim.servo import JointServoParams
 from odv.sim.testbed import TestbedParams
 from odv.virtual.params import VirtualObjectParams
 
@@ -209,6 +210,8 @@ class Scenario:
     testbed: TestbedParams = field(default_factory=TestbedParams)
     #: off unless ``[supervisor] enabled = true``: the paper's runs are unsupervised
     supervisor: SupervisorParams = field(default_factory=lambda: SupervisorParams(enabled=False))
+    #: the simulated robot's own joint position servo (``[controller] interface = "position"``)
+    servo: JointServoParams = field(default_factory=JointServoParams)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not NAME.fullmatch(self.name):
@@ -216,12 +219,34 @@ class Scenario:
                                  "'+', at most 64, no path: it names the output directory)",
                                  self.name)
         self._check_robot()
+        self._check_interface()
         sp = self.supervisor
         if sp.enabled and tuple(sp.ft_range) != tuple(self.sensor.range):
             raise ParameterError(
                 "supervisor.ft_range", "must equal sensor.range when the supervisor is enabled "
                 f"(it checks that sensor's saturation; sensor.range = {list(self.sensor.range)})",
                 list(sp.ft_range))
+
+    def _check_interface(self) -> None:
+        """The position interface drives the robot's own servo: its rate must suit the physics
+        step, and the torque-path options and the supervisor (a torque-level safe stop) do not
+        apply to it."""
+        if self.controller.interface != "position":
+            return
+        try:
+            self.servo.check_rate(self.run.physics_dt)
+        except ParameterError as err:
+            raise err.within("servo") from None
+        tb = self.testbed
+        for key, value in (("torque_delay_steps", tb.torque_delay_steps),
+                           ("actuator_bandwidth_hz", tb.actuator_bandwidth_hz)):
+            if value:
+                raise ParameterError(f"testbed.{key}", 'must be 0 with controller.interface = '
+                                     '"position" (it acts on the torque path)', value)
+        if self.supervisor.enabled:
+            raise ParameterError("supervisor.enabled", 'must be false with '
+                                 'controller.interface = "position" (its safe stop commands '
+                                 'torques)', True)
 
     def _check_robot(self) -> None:
         """The robot's file loads, and q0 has one entry per joint, inside its range."""

@@ -90,6 +90,8 @@ def run_supervised(scenario: Scenario, progress: Callable[[float], None] | None 
                 modes.append(supervised.mode)
         else:
             tau[:] = cyc.step(qm, qdm, F)
+            if cyc.interface == "position":  # the robot's own servo follows the targets
+                run.se("q_cmd")[:], run.se("qd_cmd")[:] = cyc.q_cmd, cyc.qd_cmd
         F_meas[:] = F  # logged as the cycle got it
         code = run.log_period(k)
         if code:

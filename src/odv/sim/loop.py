@@ -37,6 +37,7 @@ from numba import njit
 
 from odv.robot.ccall import ccall
 from odv.sim import kernels as K
+from odv.sim.servo import servo_torque
 from odv.spatial.kernel import cross, mm, mtv, mv, quat_of
 from odv.virtual.kernel import S_R, S_Y, vim_step
 
@@ -44,14 +45,15 @@ from odv.virtual.kernel import S_R, S_Y, vim_step
 (I_STEP1, I_STEP2, I_FWDSKIP, I_OBJVEL, I_M, I_D) = range(6)
 (I_N, I_IE, I_IB, I_IH, I_BODY, I_SENS_F, I_SENS_N, I_SUBSTEPS, I_OPERATOR) = range(6, 15)
 I_TAU_DELAY = 15  # control periods between the cycle's torque and the drive (odv.sim.testbed)
-I_QADR = 16  # then qposadr (n), dofadr (n), actuator ids (n)
+I_SERVO = 16  # 1: the robot's own joint position servo takes targets (odv.sim.servo)
+I_QADR = 17  # then qposadr (n), dofadr (n), actuator ids (n)
 # ---------------------------------------------------------------- float parameters FP
 F_H, F_MAX_QD, F_MAX_ERR = range(3)
 F_R_EB = 3  # R_EB, row-major
 F_P_BH_B = 12  # H from B, in B
 F_ACT_ALPHA = 15  # the drive's low-pass gain per physics step, 1 - exp(-2 pi f_c h) (0: none)
 F_R_BH = 16  # H's axes in B, row-major
-F_SIZE = 25
+F_SIZE = 25  # then the servo's gains and torque limits (n each): fp_servo
 # ---------------------------------------------------------------- plant state PS
 PS_TIME, PS_PHI, PS_FIRST_SKIP, PS_PORT_ENERGY, PS_TAU_HEAD = range(5)
 PS_HEAD_SIZE = 5
@@ -71,6 +73,21 @@ def ps_drive(n, delay):
     torques of n); PS's whole size."""
     o = ps_blocks(n)[3]
     return o, o + n, o + n + n * (delay + 1)
+
+
+@njit(cache=True, inline="always")
+def ps_targets(n, delay):
+    """Offsets in PS of the joint targets of the robot's servo, Q_CMD and QD_CMD (n each,
+    after the drive's blocks); PS's whole size."""
+    o = ps_drive(n, delay)[2]
+    return o, o + n, o + 2 * n
+
+
+@njit(cache=True, inline="always")
+def fp_servo(n):
+    """Offsets in FP of the servo's K_p, K_d, gain on qd_cmd, torque limits (n each); FP's
+    whole size."""
+    return F_SIZE, F_SIZE + n, F_SIZE + 2 * n, F_SIZE + 3 * n, F_SIZE + 4 * n
 
 
 @njit(cache=True, inline="always")
@@ -108,11 +125,14 @@ def _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, adv
 
 # ---------------------------------------------------------------- one control period
 @njit(cache=True)
-def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, site_xpos,
-                 site_xmat, xipos, xfrc, sensordata, vel6):
+def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl,
+                 site_xpos, site_xmat, xipos, xfrc, sensordata, vel6):
     """The plant over one control period with the torque PS[TAU], then the F/T sensor
     (FTP, FTS, noise: its reading at FTS[OUT]) and the encoders (EP, ES: their readings and
-    velocity estimate in ES); the truth in PS[QT], PS[QDT]. The operator's arrays: OP, OS."""
+    velocity estimate in ES); the truth in PS[QT], PS[QDT]. The operator's arrays: OP, OS.
+    With IP[I_SERVO] the robot's own servo turns the targets PS[Q_CMD], PS[QD_CMD] into the
+    torques every substep (odv.sim.servo; with MuJoCo's bias forces qfrc_bias), the last
+    substep's in PS[TAU]."""
     n = IP[I_N]
     qa, da, act = I_QADR, I_QADR + n, I_QADR + 2 * n
     tau, qt, qdt, _ = ps_blocks(n)
@@ -130,8 +150,10 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, 
         PS[PS_TAU_HEAD] = head
         src = line + head * n
     applied = ps_drive(n, 0)[0]
-    for i in range(n):
-        ctrl[IP[act + i]] = PS[src + i]
+    servo = IP[I_SERVO] != 0
+    if not servo:
+        for i in range(n):
+            ctrl[IP[act + i]] = PS[src + i]
     for s in range(IP[I_SUBSTEPS]):
         if alpha > 0.0:
             for i in range(n):
@@ -140,6 +162,8 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, 
         skip = s == 0 and PS[PS_FIRST_SKIP] != 0.0
         if not skip:  # the first mj_step1 would repeat the last period's (module doc)
             ccall(IP[I_STEP1], (m, d))
+        if servo:  # the robot's own inner loop, on the state mj_step1 evaluated
+            _servo(IP, FP, PS, qpos, qvel, qfrc_bias, ctrl, (IP[I_SUBSTEPS] - s) * h)
         _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, True,
                         not skip)
         # the interaction port: the grip wrench [f; n] (OS_F, in O) on H's twist [w; v]
@@ -159,6 +183,25 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, ctrl, 
         PS[qdt + i] = qvel[IP[da + i]]
     K.ft_step(FTP, FTS, noise, sensordata, IP[I_SENS_F], IP[I_SENS_N])
     K.encoders_step(EP, ES, PS, qt)
+
+
+@njit(cache=True, inline="always")
+def _servo(IP, FP, PS, qpos, qvel, qfrc_bias, ctrl, ahead):
+    """The joint position servo's torques into ctrl and PS[TAU] (odv.sim.servo), on the
+    targets interpolated over the period: q_cmd - qd_cmd ``ahead`` (s before the period's
+    end; the targets are those of its end, and qd_cmd is their rate)."""
+    n = IP[I_N]
+    qa, da, act = I_QADR, I_QADR + n, I_QADR + 2 * n
+    tau = ps_blocks(n)[0]
+    qc, qdc, _ = ps_targets(n, IP[I_TAU_DELAY])
+    kp, kd, kv, tm, _ = fp_servo(n)
+    for i in range(n):
+        j = IP[da + i]
+        t = servo_torque(FP[kp + i], FP[kd + i], FP[kv + i], FP[tm + i],
+                         PS[qc + i] - PS[qdc + i] * ahead, PS[qdc + i], qpos[IP[qa + i]],
+                         qvel[j], qfrc_bias[j])
+        ctrl[IP[act + i]] = t
+        PS[tau + i] = t
 
 
 # ---------------------------------------------------------------- log and divergence
