@@ -21,7 +21,8 @@ EXIT_STATUS = """exit status: 0 done; 1 failure (not the input's); 2 bad input (
 3 a run diverged, 4 oscillated, 5 was stopped by the supervisor; 130 SIGINT, 143 SIGTERM"""
 
 # Subcommand modules: each defines register(subparsers) and keeps its imports light.
-_COMMANDS = ("odv.cli.analyze", "odv.cli.simulate", "odv.cli.identify", "odv.cli.run",)
+_COMMANDS = ("odv.cli.analyze", "odv.cli.simulate", "odv.cli.identify", "odv.cli.run",
+             "odv.cli.view",)
 
 
 def _register_compile(sub: argparse._SubParsersAction) -> None:

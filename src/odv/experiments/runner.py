@@ -245,12 +245,13 @@ class Run:
         """Log period k (every ``run.log_every``-th) and check divergence; returns the code."""
         d = self.plant.data
         every = self.scenario.run.log_every
-        row, energy = (k // every, self.cycle.vim.energy()) if k % every == 0 else (-1, 0.0)
+        logged = k % every == 0 and k // every < len(self.log.data)  # a full log: checks only
+        row, energy = (k // every, self.cycle.vim.energy()) if logged else (-1, 0.0)
         code = SL.log_period(self.IP, self.FP, self.PS, self.operator.S, self.sensor.S,
                              self.encoders.S, d.qpos, d.qvel, d.site_xpos, d.site_xmat,
                              d.warning.number, self.cycle.W, self.CO, self.log.data, self.cols,
                              row, energy, self.scratch[6:])
-        self.log.n = k // every + 1
+        self.log.n = min(k // every + 1, len(self.log.data))
         return int(code)
 
     def finish(self, code: int) -> RunResult:

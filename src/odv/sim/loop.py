@@ -47,6 +47,9 @@ from odv.virtual.kernel import S_R, S_Y, vim_step
 I_TAU_DELAY = 15  # control periods between the cycle's torque and the drive (odv.sim.testbed)
 I_SERVO = 16  # 1: the robot's own joint position servo takes targets (odv.sim.servo)
 I_QADR = 17  # then qposadr (n), dofadr (n), actuator ids (n)
+#: IP[I_OPERATOR]: 0 released, 1 the simulated operator, HAND_EXTERNAL a wrench given in
+#: the operator's OS[OS_F] ([f; n] at H in O, e.g. odv view's mouse), held over the period
+HAND_EXTERNAL = 2
 # ---------------------------------------------------------------- float parameters FP
 F_H, F_MAX_QD, F_MAX_ERR = range(3)
 F_R_EB = 3  # R_EB, row-major
@@ -111,10 +114,11 @@ def _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, adv
     if fresh:  # [w; v] of site H in world axes
         ccall(IP[I_OBJVEL], (IP[I_M], IP[I_D], np.int32(6), np.int32(iH), vel6.ctypes.data,
                              np.int32(0)))
-    if advance:
-        K.operator_step(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
-    else:
-        K.operator_wrench(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
+    if IP[I_OPERATOR] != HAND_EXTERNAL:  # else a hand outside the simulator: OS[OS_F] given
+        if advance:
+            K.operator_step(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
+        else:
+            K.operator_wrench(OP, OS, site_xpos[iH], site_xmat[iH], 0, vel6)
     F = K.OS_F
     f0, f1, f2 = OS[F], OS[F + 1], OS[F + 2]
     c0, c1, c2 = cross(site_xpos[iH, 0] - xipos[b, 0], site_xpos[iH, 1] - xipos[b, 1],

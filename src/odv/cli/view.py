@@ -1,0 +1,67 @@
+"""``odv view``: the closed loop in MuJoCo's interactive viewer, the mouse as the operator."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view",
+        help="push the object yourself: the closed loop in MuJoCo's viewer, in real time",
+        description=(
+            "Open MuJoCo's viewer on the scenario's closed loop. Double-click the object and "
+            "Ctrl + right-drag to pull it (Ctrl + left-drag turns it): MuJoCo's perturbation "
+            "acts on the object as the operator's hand, through the physics, so the F/T "
+            "sensor measures it. The virtual object is the purple ghost; the hand's force is "
+            "the red arrow, its estimate the orange one. Keys: Insert switches the estimate "
+            "(DOB / easy), Delete resets. On closing, writes DIR/log.csv and "
+            "DIR/metrics.json when --out is given."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, panda_mass)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value (repeatable)")
+    p.add_argument("--seconds", type=float, default=None, metavar="S",
+                   help="close after S s of simulated time (default: when the window closes)")
+    p.add_argument("--drag", action="store_true",
+                   help="a scripted drag instead of the mouse: the object pulled at H, "
+                        "6 cm sideways and back every 3 s")
+    p.add_argument("--screenshot", default=None, metavar="FILE.png",
+                   help="save a screenshot of the display before closing")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="write log.csv and metrics.json of the session (the first "
+                        "run.duration s) to DIR")
+    p.set_defaults(run=_view)
+
+
+def _view(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    from odv.errors import ParameterError
+    from odv.experiments.scenario import load_scenario
+
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise ParameterError("view", "needs a display (DISPLAY is not set); on a machine "
+                             "without one run it under xvfb-run", "no display")
+    if args.seconds is not None and not args.seconds > 0:
+        raise ParameterError("--seconds", "must be > 0 s", args.seconds)
+    for item in args.overrides:
+        if "=" not in item:
+            raise ParameterError("--set", "must look like key=value", item)
+    if args.screenshot is not None and not args.screenshot.endswith(".png"):
+        raise ParameterError("--screenshot", "must name a .png file", args.screenshot)
+    scenario = load_scenario(args.scenario, args.overrides)
+
+    from odv.experiments.interactive import ScriptedDrag, view
+    from odv.experiments.outputs import metrics_table, write_run
+
+    loop = view(scenario, seconds=args.seconds, script=ScriptedDrag() if args.drag else None,
+                screenshot=args.screenshot)
+    result = loop.result()
+    if args.out is not None and result.log.n > 1:
+        metrics = write_run(Path(args.out), result, figures=False)
+        print(metrics_table([(f"{scenario.name} view", metrics)]))
+        print(f"wrote {args.out}/")
+    return 0
