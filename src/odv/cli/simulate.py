@@ -27,6 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="skip the ideal-object run (no rendering-fidelity metric)")
     p.add_argument("--gif", action="store_true", help="also write a top-view animation")
     add_limit_flag(p)
+    p.add_argument("--log-viewer", default=None, metavar="FILE.rrd",
+                   help="also write the run for the Rerun viewer (3-D scene and every signal "
+                        "on one timeline; open with: rerun FILE.rrd); needs odv[viewer]")
+    p.add_argument("--video", default=None, metavar="FILE.mp4",
+                   help="also write a video from MuJoCo's renderer (the first 10 s, with the "
+                        "virtual object as a ghost); needs odv[video]")
     p.set_defaults(run=_simulate)
 
     r = sub.add_parser(
@@ -59,6 +65,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from odv.outdir import check_out_dir, staged
 
     check_overrides(args.overrides)
+    _check_outputs(args)
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_out_dir(Path("results") / scenario.name if args.out is None else args.out)
     started = time.time()
@@ -68,12 +75,39 @@ def _simulate(args: argparse.Namespace) -> int:
         bar.done("(diverged: " + result.divergence_reason + ")" if result.diverged else "")
         ideal = None if args.no_ideal else simulate_ideal(scenario)
         metrics = write_run(tmp, result, ideal, animation=args.gif, started=started)
+    if args.log_viewer is not None and result.log.n > 0:
+        from odv.experiments.viewer_log import write_recording
+
+        print(f"wrote {write_recording(args.log_viewer, result)} (open with: rerun "
+              f"{args.log_viewer})")
+    if args.video is not None and result.log.n > 1:
+        from odv.experiments.video import write_video
+
+        print(f"wrote {write_video(result, args.video)}")
     print(metrics_table([(f"{scenario.name} {scenario.observer.method}", metrics)]))
     print(f"wrote {out}/")
     end = metrics["outcome"]
     if end["exit_code"]:
         print(f"odv: {scenario.name} {end['status']}: {end['reason']}", file=sys.stderr)
     return int(end["exit_code"])
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The optional outputs' names and packages, before any work starts."""
+    import importlib.util
+
+    from odv.errors import ParameterError
+
+    for flag, path, suffix, module, extra in (
+            ("--log-viewer", args.log_viewer, ".rrd", "rerun", "viewer"),
+            ("--video", args.video, ".mp4", "imageio_ffmpeg", "video")):
+        if path is None:
+            continue
+        if not path.endswith(suffix):
+            raise ParameterError(flag, f"must name a {suffix} file", path)
+        if importlib.util.find_spec(module) is None:
+            raise ParameterError(flag, f"needs the {module} package: pip install 'odv[{extra}]'",
+                                 path)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
