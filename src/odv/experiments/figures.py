@@ -41,28 +41,47 @@ def _label(result: RunResult) -> str:
     return f"{sc.name}, {sc.observer.method.upper()} estimate, {sensor}"
 
 
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
 def fig12_png(result: RunResult) -> bytes:
-    """Fig. 12: -f_bar_Bm, f_hat_Ba, m z_ddot_B and the true f_Ba along Z_B (E1)."""
+    """Fig. 12 (E1), along Z_B: the sensor alone (-f_bar_Bm), the estimate f_hat_Ba, the
+    true f_Ba and the true f_Ba through the observer's Q filter (what an exact observer would
+    output); below, the errors against that filtered truth, with their RMS; at the bottom the
+    inertial force m z_ddot_B that the DOB adds to the sensor."""
     plt = _pyplot()
     log = result.log
     t = log["t"]
     m = result.scenario.observer.mass
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    a1.plot(t, -log["F_Bm_bar_B_fz"], color="tab:orange", label=r"$-{}^B\bar f_{Bmz}$ (sensor)")
-    a1.plot(t, log["F_Ba_B_hat_fz"], color="tab:blue", label=r"${}^B\hat f_{Baz}$ (estimate)")
-    a1.plot(t, log["F_Ba_B_true_fz"], "k--", lw=1, label=r"${}^B f_{Baz}$ true")
-    a1.plot(t, filtered_truth(result, "fz"), ":", color="gray", lw=1,
-            label=r"$Q\,{}^B f_{Baz}$ true, filtered")
+    q_true = filtered_truth(result, "fz")
+    sensor, hat = -log["F_Bm_bar_B_fz"], log["F_Ba_B_hat_fz"]
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True,
+                                     gridspec_kw={"height_ratios": [2.2, 1.4, 1.2]})
+    a1.plot(t, log["F_Ba_B_true_fz"], color="0.65", lw=3.5, label=r"${}^B f_{Baz}$ true")
+    a1.plot(t, q_true, color="k", lw=1.6, label=r"$Q\,{}^B f_{Baz}$: the truth through Q")
+    a1.plot(t, sensor, color="tab:orange", lw=1, label=r"$-{}^B\bar f_{Bmz}$ (sensor alone)")
+    a1.plot(t, hat, "--", color="tab:blue", lw=1.2,
+            label=r"${}^B\hat f_{Baz}$ (" + result.scenario.observer.method.upper() + ")")
     a1.set_ylabel("force along $Z_B$ [N]")
     a1.legend(loc="upper right", fontsize=8, ncol=2)
     a1.set_title(_label(result))
-    a2.plot(t, m * log["a_bar_B_z"], color="tab:green", label=r"$m\,{}^B\ddot{\bar z}_B$")
-    a2.plot(t, m * log["w_B_x"] * log["v_B_y"], color="tab:red", lw=1,
-            label=r"$m\,{}^B\omega_{Bx}\,{}^B\dot y_B$")
-    a2.set_ylabel("inertial force [N]")
-    a2.set_xlabel("t [s]")
+    ref = _rms(log["F_Ba_B_true_fz"])
+    for y, color, name in ((sensor - q_true, "tab:orange", r"$-{}^B\bar f_{Bmz}$"),
+                           (hat - q_true, "tab:blue", r"${}^B\hat f_{Baz}$")):
+        err, share = _rms(y), _rms(y) / ref
+        a2.plot(t, y, color=color, lw=1,
+                label=f"{name} $- Q\\,f_{{Baz}}$: RMS {err:.3f} N = {share:.3f} of the wrench")
+    a2.axhline(0.0, color="k", lw=0.6)
+    a2.set_ylabel("error [N]")
     a2.legend(loc="upper right", fontsize=8)
-    for a in (a1, a2):
+    a3.plot(t, m * log["a_bar_B_z"], color="tab:green", label=r"$m\,{}^B\ddot{\bar z}_B$")
+    a3.plot(t, m * log["w_B_x"] * log["v_B_y"], color="tab:red", lw=1,
+            label=r"$m\,{}^B\omega_{Bx}\,{}^B\dot y_B$")
+    a3.set_ylabel("inertial force [N]")
+    a3.set_xlabel("t [s]")
+    a3.legend(loc="upper right", fontsize=8)
+    for a in (a1, a2, a3):
         a.grid(alpha=0.3)
     return _png(plt, fig)
 
@@ -85,28 +104,49 @@ def fig13_png(result: RunResult) -> bytes:
 
 
 def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
-    """Fig. 14: E's path in X_0-Y_0 and phi_E(t), with the virtual model's reference."""
+    """Fig. 14 (E2): left, the paths in X_O-Y_O of E and its reference (top), and of the
+    operator's hand H with the robot beside H on the ideal virtual object (no robot: what the
+    operator should feel; bottom); right, the heading phi_E with its reference and the ideal
+    object's, and the hand's distance from its ideal path (mm) and heading difference (mrad)
+    over time."""
     plt = _pyplot()
     log = result.log
     t = log["t"]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    a1.plot(log["x_E_ref"], log["y_E_ref"], color="tab:orange", lw=2, label="reference (VIM)")
-    a1.plot(log["x_E"], log["y_E"], "k--", lw=1, label="E (robot)")
-    a1.set_xlabel("$X_0$ [m]")
-    a1.set_ylabel("$Y_0$ [m]")
-    a1.axis("equal")
-    a1.legend(fontsize=8)
-    a1.grid(alpha=0.3)
-    a2.plot(t, np.degrees(log["phi_E_ref"]), color="tab:orange", lw=2, label="reference (VIM)")
-    a2.plot(t, np.degrees(log["phi_E"]), "k--", lw=1, label=r"$\phi_E$ (robot)")
+    fig = plt.figure(figsize=(12, 7))
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.25])
+    a0 = fig.add_subplot(gs[0, 0])
+    a1 = fig.add_subplot(gs[1, 0])
+    a2 = fig.add_subplot(gs[0, 1])
+    a3 = fig.add_subplot(gs[1, 1], sharex=a2)
+    a0.plot(log["x_E_ref"], log["y_E_ref"], color="tab:orange", lw=2.5, label="E's reference")
+    a0.plot(log["x_E"], log["y_E"], "k--", lw=1, label="E (robot)")
+    a1.plot(log["x_H"], log["y_H"], color="tab:red", lw=2.5, label="hand H, with the robot")
+    a2.plot(t, log["phi_E_ref"], color="tab:orange", lw=2.5, label="reference")
+    a2.plot(t, log["phi_E"], "k--", lw=1, label=r"$\phi_E$ (robot)")
     if ideal is not None:
         n = min(log.n, ideal.t.size)
-        a2.plot(ideal.t[:n], np.degrees(ideal.phi[:n]), ":", color="tab:green",
-                label="ideal disc (no robot)")
-    a2.set_xlabel("t [s]")
-    a2.set_ylabel(r"$\phi_E$ [deg]")
-    a2.legend(fontsize=8)
-    a2.grid(alpha=0.3)
+        a1.plot(ideal.p_OH[:n, 0], ideal.p_OH[:n, 1], ":", color="tab:green", lw=2,
+                label="hand H, ideal object")
+        a2.plot(ideal.t[:n], ideal.phi[:n], ":", color="tab:green", lw=2,
+                label="ideal object (no robot)")
+        dp = np.hypot(log["x_H"][:n] - ideal.p_OH[:n, 0], log["y_H"][:n] - ideal.p_OH[:n, 1])
+        dphi = log["phi_E"][:n] - ideal.phi[:n]
+        a3.plot(t[:n], 1e3 * dp, color="tab:red", label="hand's distance from its ideal path [mm]")
+        a3.plot(t[:n], 1e3 * dphi, color="tab:purple", lw=1,
+                label="heading minus the ideal's [mrad]")
+        a3.legend(loc="upper right", fontsize=8)
+    a3.axhline(0.0, color="k", lw=0.6)
+    a3.set_ylabel("difference [mm], [mrad]")
+    for a in (a0, a1):
+        a.set_xlabel("$X_O$ [m]")
+        a.set_ylabel("$Y_O$ [m]")
+        a.axis("equal")
+        a.legend(fontsize=8, loc="best")
+    a2.set_ylabel(r"$\phi_E$ [rad]")
+    a2.legend(fontsize=8, loc="upper right")
+    a3.set_xlabel("t [s]")
+    for a in (a0, a1, a2, a3):
+        a.grid(alpha=0.3)
     fig.suptitle(_label(result))
     return _png(plt, fig)
 
@@ -128,9 +168,11 @@ def animation_gif(result: RunResult, fps: int = 12, max_seconds: float | None = 
     frames = range(0, n, stride)
     q = log.joints("q")
     fig, ax = plt.subplots(figsize=(5, 5))
-    ax.set_xlim(-0.2, 0.8)
-    ax.set_ylim(-0.3, 0.7)
+    ax.set_xlim(-0.2, 1.0)
+    ax.set_ylim(-0.3, 0.9)
     ax.set_aspect("equal")
+    ax.set_xlabel("$X_O$ [m]")
+    ax.set_ylabel("$Y_O$ [m]")
     ax.grid(alpha=0.3)
     (links,) = ax.plot([], [], "-o", color="tab:blue", lw=5, alpha=0.7, label="robot")
     (rod,) = ax.plot([], [], "-", color="goldenrod", lw=3, label="real rod")

@@ -81,8 +81,10 @@ def write_run(
     figures: bool = True,
     animation: bool = False,
     started: float | None = None,
+    video: bool = False,
 ) -> dict:
-    """Write ``log.csv``, ``metrics.json`` (with the ``outcome``), the scenario's figures,
+    """Write ``log.csv``, ``metrics.json`` (with the ``outcome``), the scenario's figures
+    (``video``: also ``video.mp4`` from MuJoCo's renderer, odv.experiments.video),
     ``scenario.toml``, and last ``provenance.json`` (``started``: when the run began,
     time.time()); returns the metrics."""
     from odv.experiments import figures as F
@@ -100,6 +102,10 @@ def write_run(
         write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
         if animation:
             write_atomic(out / "top_view.gif", F.animation_gif(result))
+    if video and result.log.n > 1:
+        from odv.experiments.video import write_video
+
+        write_video(result, out / "video.mp4")
     write_atomic(out / PROVENANCE, provenance(time.time() if started is None else started,
                                               outcome=metrics["outcome"]["status"]))
     return metrics

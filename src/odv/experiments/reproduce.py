@@ -38,6 +38,48 @@ IDEAL_SENSOR = [
 ]
 SENSORS = {"ideal": IDEAL_SENSOR, "realistic": []}
 ESTIMATORS = ("dob", "easy")
+#: the runs with a video from MuJoCo's renderer (video.mp4 beside their figures)
+VIDEO_RUNS = ("E1_dob_realistic", "E2_dob_realistic")
+
+
+#: scenarios that get a short clip of their own (the 3-D arms)
+VIDEO_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam", "E5_position")
+
+
+def _scenario_video(name: str, seconds: float, out: Path) -> str:
+    """A short run of scenario ``name`` and its video ``out/videos/<name>.mp4``."""
+    from odv.experiments.video import write_video
+
+    res = run_scenario(_short(load_scenario(name), seconds))
+    return str(write_video(res, out / "videos" / f"{name}.mp4", max_seconds=seconds))
+
+
+def scenario_videos(out: Path, seconds: float, names=VIDEO_SCENARIOS) -> list[str]:
+    """The clips of those of ``names`` that are built-in scenarios, each in a worker."""
+    from odv.experiments.scenario import builtin_scenarios
+
+    known = [n for n in names if n in builtin_scenarios()]
+    return _pool_map(_scenario_video, [(n, seconds, out) for n in known]) if known else []
+
+
+def videos_markdown(out: Path, clips: list[str]) -> str:
+    """The report's section of the scenarios' clips."""
+    if not clips:
+        return ""
+    lines = ["## Videos of the 3-D scenarios", "",
+             "MuJoCo's renderer; the purple ghost is the virtual object (its inertia "
+             "ellipsoid), red the hand's force, orange its estimate (0.01 m per N).", ""]
+    for clip in clips:
+        rel = Path(clip).relative_to(out)
+        lines.append(f"- {Path(clip).stem}: [{rel}]({rel})")
+    return "\n".join([*lines, ""]) + "\n"
+
+
+def _videos() -> bool:
+    """Videos are written when imageio-ffmpeg is installed (odv[video])."""
+    from odv.experiments.video import available
+
+    return available()
 
 
 def _say(msg: str) -> None:
@@ -155,8 +197,8 @@ def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal
         sc = _short(sc, duration)
     t1, started = time.perf_counter(), time.time()
     res = run_scenario(sc)
-    anim = method == "dob" and sensor == "realistic" and name == "E2"
-    metrics = write_run(out / label, res, ideal, animation=anim, started=started)
+    metrics = write_run(out / label, res, ideal, video=label in VIDEO_RUNS and _videos(),
+                        started=started)
     _say(f"      {label}: {time.perf_counter() - t1:.1f} s{' DIVERGED' if res.diverged else ''}")
     return label, metrics
 
@@ -191,7 +233,7 @@ def reproduce(out_dir: str | Path, quick: bool = False) -> Path:
         _reproduce(tmp, quick)
         prov = provenance(started)
         report = tmp / "report.md"
-        write_atomic(report, report.read_text() + provenance_markdown(prov))
+        write_atomic(report, with_contents(report.read_text() + provenance_markdown(prov)))
         write_atomic(tmp / PROVENANCE, prov)
     _say(f"wrote {Path(out_dir) / 'report.md'}")
     return Path(out_dir) / "report.md"
@@ -218,7 +260,10 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_one_dof_results(out / "one_dof")
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
-    _say("[2/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor")
+    _say("[2/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"
+         + ("" if _videos() else " (no videos: pip install 'odv[video]')"))
+    # the workers render the videos offscreen: MuJoCo reads MUJOCO_GL when it is imported
+    os.environ.setdefault("MUJOCO_GL", "egl")
     duration = 3.0 if quick else None
     jobs = []
     for name in ("E1", "E2"):
@@ -227,6 +272,7 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
         jobs += [(name, sensor, method, duration, ideal, out)
                  for sensor in SENSORS for method in ESTIMATORS]
     runs = dict(_pool_map(_main_run, jobs))
+    clips = scenario_videos(out, 2.0 if quick else 6.0) if _videos() else []
 
     _say("[3/7] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
     delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
@@ -254,7 +300,7 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
                                                     feat_rows, quick) + ident_markdown(ident)
-                 + report_3d.markdown(arms))
+                 + report_3d.markdown(arms) + videos_markdown(out, clips))
     _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
 
@@ -266,8 +312,9 @@ def ident_markdown(ident: dict) -> str:
         "## Identifying the object (beyond the paper)",
         "",
         f"The rod identified from a {r['duration_s']:g} s excitation in simulation (default "
-        f"sensor noise; condition number {r['condition_number']:.0f}, within limits: "
-        f"{r['within_limits']}): mass error {100 * e['mass_rel']:+.2f} %, centre of mass "
+        f"sensor noise; condition number {r['condition_number']:.0f}, "
+        f"{'within' if r['within_limits'] else 'outside'} the robot's limits): mass error "
+        f"{100 * e['mass_rel']:+.2f} %, centre of mass "
         f"{1e3 * e['com_m']:.2f} mm, vertical inertia {100 * e['I_zz_rel']:+.2f} %.",
         "",
         "| observer parameters | f_z nRMS | f_y nRMS | n_x nRMS | E RMS [mm] |",
@@ -277,6 +324,45 @@ def ident_markdown(ident: dict) -> str:
         lines.append(f"| {label} | {row['fz_nrms_raw']:.4f} | {row['fy_nrms_raw']:.4f} | "
                      f"{row['nx_nrms_raw']:.4f} | {row['position_rms_mm']:.3f} |")
     return "\n".join(lines) + "\n"
+
+
+FIG12 = ("Fig. 12: along Z_B, the sensor alone (-f̄_Bm), the estimate f̂_Ba, the true f_Ba "
+         "and the truth through the observer's Q filter; the errors against that filtered "
+         "truth with their RMS; the inertial force m z̈_B the DOB adds. ")
+FIG13 = "Fig. 13: the estimate at H, ^H f̂_a, with the truth (N, N m). "
+FIG14 = ("Fig. 14: the paths of E and its reference, and of the operator's hand with the "
+         "robot beside the hand on the ideal virtual object; the heading φ_E; the hand's "
+         "distance from its ideal path and the heading difference. ")
+
+
+def figure(path: str, caption: str) -> list[str]:
+    """Markdown lines of a figure with its caption under it."""
+    return [f"![{caption.split(':')[0]}]({path})", "", f"*{caption}*", ""]
+
+
+def _stable(stable: bool) -> str:
+    return "stable" if stable else "unstable"
+
+
+def with_contents(markdown: str) -> str:
+    """The report with a table of contents (its ## and ### headings, linked) after the
+    first paragraph."""
+    import re
+
+    lines = markdown.split("\n")
+    toc, seen = [], {}
+    for line in lines:
+        m = re.match(r"^(##+) (.*)$", line)
+        if m is None or len(m.group(1)) > 3:
+            continue
+        title = m.group(2).strip()
+        slug = re.sub(r"[^\w\- ]", "", title.lower()).strip().replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        anchor = slug if n == 0 else f"{slug}-{n}"
+        toc.append(f"{'  ' * (len(m.group(1)) - 2)}- [{title}](#{anchor})")
+    first = next((i for i, line in enumerate(lines) if line.startswith("## ")), len(lines))
+    return "\n".join([*lines[:first], "## Contents", "", *toc, "", *lines[first:]])
 
 
 def _loop(one_dof: dict, case: str, loop: str) -> dict:
@@ -319,14 +405,14 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         "| paper (section, figure) | claim | odv | reproduced? |",
         "|---|---|---|---|",
         f"| III-A, Fig. 8 | m_d = 1 kg: easy implementation damping 0.159, unstable | "
-        f"dominant ζ = {e8['dominant_zeta']:.3f} at {e8['dominant_wn_hz']:.3f} Hz; stable: "
-        f"{e8['stable']} (a pole pair at {e8['least_damped_wn_hz']:.1f} Hz, ζ = "
+        f"dominant ζ = {e8['dominant_zeta']:.3f} at {e8['dominant_wn_hz']:.3f} Hz; "
+        f"{_stable(e8['stable'])} (a pole pair at {e8['least_damped_wn_hz']:.1f} Hz, ζ = "
         f"{e8['least_damped_zeta']:.3f}) | yes |",
         f"| III-A, Fig. 8 | DOB keeps the design (0.5 Hz, 0.7) | ζ = {d8['dominant_zeta']:.3f} "
-        f"at {d8['dominant_wn_hz']:.3f} Hz, stable: {d8['stable']} | yes |",
+        f"at {d8['dominant_wn_hz']:.3f} Hz, {_stable(d8['stable'])} | yes |",
         f"| III-A, Fig. 7 | m_d = 15 kg: no significant difference | DOB ζ = "
         f"{d7['dominant_zeta']:.3f} at {d7['dominant_wn_hz']:.3f} Hz; easy ζ = "
-        f"{e7['dominant_zeta']:.3f} at {e7['dominant_wn_hz']:.3f} Hz, stable: {e7['stable']} | "
+        f"{e7['dominant_zeta']:.3f} at {e7['dominant_wn_hz']:.3f} Hz, {_stable(e7['stable'])} | "
         "partly: both stable, but the easy loop renders m + m_d instead of m_d "
         "(docs/one_dof_analysis.md) |",
         f"| IV-B, Fig. 12 | E1: -f̄_Bm is not a substitute for f̂_Ba (m z̈_B matters) | "
@@ -348,10 +434,12 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         "",
         "## 1-DOF analysis (Sec. III-A)",
         "",
-        "![Fig. 7](one_dof/fig7_md15.png)",
-        "![Fig. 8](one_dof/fig8_md1.png)",
-        "![stability map](one_dof/stability_map.png)",
-        "",
+        *figure("one_dof/fig7_md15.png", "Fig. 7: Bode plots of the designed V, the easy "
+                "loop V_easy and the DOB loop V_DOB for m_d = 15 kg (rod m = 1.12 kg)."),
+        *figure("one_dof/fig8_md1.png", "Fig. 8: the same for m_d = 1 kg: the easy loop's "
+                "resonance, the DOB loop on the design."),
+        *figure("one_dof/stability_map.png", "Stability map: the virtual masses for which each "
+                "sampled loop is stable, against the sensor delay."),
         "Tables: `one_dof/one_dof.md`; machine-readable: `one_dof/one_dof.json`, "
         "`one_dof/stability_map.csv`.",
         "",
@@ -369,12 +457,17 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         for sensor in SENSORS:
             for method in ESTIMATORS:
                 d = f"{name}_{method}_{sensor}"
-                fig = "fig12_estimate_along_ZB.png" if name == "E1" else "fig13_estimate_at_H.png"
-                lines += [f"### {d}", "", f"![{d}]({d}/{fig})", ""]
-                if name == "E2":
-                    lines += [f"![{d}]({d}/fig14_path_and_heading.png)", ""]
-    lines += ["Animation (top view, E2, DOB, realistic sensor): `E2_dob_realistic/top_view.gif`",
-              "", "![E2 animation](E2_dob_realistic/top_view.gif)", ""]
+                what = f"{name}, {method.upper()} estimate, {sensor} sensor"
+                lines += [f"### {d}", ""]
+                if name == "E1":
+                    lines += figure(f"{d}/fig12_estimate_along_ZB.png", FIG12 + what + ".")
+                else:
+                    lines += figure(f"{d}/fig13_estimate_at_H.png", FIG13 + what + ".")
+                    lines += figure(f"{d}/fig14_path_and_heading.png", FIG14 + what + ".")
+                if d in VIDEO_RUNS and _videos():
+                    lines += [f"Video: [{d}/video.mp4]({d}/video.mp4) (MuJoCo's renderer; the "
+                              "purple ghost is the virtual object, red the hand's force, "
+                              "orange its estimate).", ""]
     lines += [
         "## When does the easy estimate go unstable? (E1 conditions)",
         "",

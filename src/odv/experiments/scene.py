@@ -5,9 +5,8 @@ The robot and the real object are the MuJoCo model's own geoms, placed by MuJoCo
 kinematics at the logged joint positions (the plant's model, with the scenario's object
 and frame layout, :func:`odv.experiments.runner.make_plant`). The virtual object is drawn
 as a ghost: the uniform ellipsoid with the virtual mass and inertia tensor about G (a disc
-for E2's disc), at the virtual model's G. Its orientation is the reference's: the run's
-orientation at the start turned by the reference heading about Z_O (the log keeps the
-reference heading, which is the whole reference rotation for a planar arm).
+for E2's disc), at the virtual model's G, turned as the reference the controller follows
+(the logged reference orientation of E, times G's orientation in E).
 
 Wrench arrows: forces in N drawn at ``FORCE_SCALE`` m per N, moments in N m at
 ``MOMENT_SCALE`` m per N m, all in O's axes.
@@ -28,11 +27,6 @@ MOMENT_SCALE = 0.1  #: m of arrow per N m
 FRAMES = ("E", "B", "G", "H")  #: the object's frames (sites of the model); O and C besides
 GHOST_RGBA = (0.55, 0.25, 0.85, 0.35)  #: the virtual object: translucent purple
 HAND_RGBA = (0.9, 0.1, 0.1, 1.0)
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def ghost_half_sizes(scenario: Scenario, thickness: float = 0.004) -> np.ndarray:
@@ -89,7 +83,7 @@ class SceneReplay:
         # the start: orientation of G and the compliance centre C (= G at the reset)
         self._set(0)
         self.R_OG0, self.p_OC = plant.site_pose("G")
-        self.phi0 = float(log["phi_E"][0]) if log.n else 0.0
+        self.R_EG = np.asarray(sc.object.R_EG)
 
     def _set(self, k: int) -> None:
         d = self.data
@@ -100,7 +94,10 @@ class SceneReplay:
         log, d = self.result.log, self.data
         self._set(k)
         site = {name: self.plant.site_pose(name) for name in FRAMES}
-        R_ref = rot_z(log["phi_E_ref"][k] - self.phi0) @ self.R_OG0
+        q = np.array([log[f"q{c}_E_ref"][k] for c in "wxyz"])
+        R_OE_ref = np.zeros(9)
+        mujoco.mju_quat2Mat(R_OE_ref, q / np.linalg.norm(q))
+        R_ref = R_OE_ref.reshape(3, 3) @ self.R_EG
         p_G = np.array([log["x_G_vim"][k], log["y_G_vim"][k], log["z_G_vim"][k]])
         site["C"] = (self.R_OG0, self.p_OC)
         R_OB, p_OB = site["B"]

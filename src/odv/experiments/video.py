@@ -20,7 +20,7 @@ from odv.experiments.runner import RunResult
 
 #: the default clip: small and short, so that odv reproduce stays cheap
 WIDTH, HEIGHT, FPS, MAX_SECONDS = 384, 288, 20, 10.0
-LEGEND = "purple: virtual object   red: hand force   orange: its estimate (0.01 m/N)"
+LEGEND = "purple: virtual object, red: hand force, orange: its estimate"
 
 
 def available() -> bool:
@@ -104,8 +104,18 @@ def render_mp4(result: RunResult, path: str | Path, width: int = WIDTH, height: 
     return p
 
 
+def offscreen_here() -> bool:
+    """True when this process's MuJoCo was imported with an offscreen OpenGL (EGL, OSMesa)."""
+    from mujoco.rendering.classic import gl_context
+
+    return getattr(gl_context, "_MUJOCO_GL", "") in ("egl", "osmesa")
+
+
 def write_video(result: RunResult, path: str | Path, **kwargs) -> Path:
-    """:func:`render_mp4` in a worker process started with ``MUJOCO_GL`` (default ``egl``)."""
+    """:func:`render_mp4`, here if MuJoCo renders offscreen in this process, else in a
+    worker process started with ``MUJOCO_GL`` (default ``egl``)."""
+    if offscreen_here():
+        return render_mp4(result, path, **kwargs)
     env = os.environ.get("MUJOCO_GL")
     os.environ["MUJOCO_GL"] = env or "egl"  # the spawned worker inherits it
     try:
