@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from odv.cli.flags import add_limit_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -32,36 +34,42 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="write log.csv and metrics.json of the session (the first "
                         "run.duration s) to DIR")
+    add_limit_flag(p)
     p.set_defaults(run=_view)
 
 
 def _view(args: argparse.Namespace) -> int:
+    import math
     import os
-    from pathlib import Path
+    import time
 
+    from odv.cli.flags import check_overrides
     from odv.errors import ParameterError
     from odv.experiments.scenario import load_scenario
+    from odv.outdir import check_out_dir
 
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise ParameterError("view", "needs a display (DISPLAY is not set); on a machine "
                              "without one run it under xvfb-run", "no display")
-    if args.seconds is not None and not args.seconds > 0:
-        raise ParameterError("--seconds", "must be > 0 s", args.seconds)
-    for item in args.overrides:
-        if "=" not in item:
-            raise ParameterError("--set", "must look like key=value", item)
+    if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise ParameterError("--seconds", "must be a number of seconds > 0", args.seconds)
+    check_overrides(args.overrides)
     if args.screenshot is not None and not args.screenshot.endswith(".png"):
         raise ParameterError("--screenshot", "must name a .png file", args.screenshot)
+    out = None if args.out is None else check_out_dir(args.out)
     scenario = load_scenario(args.scenario, args.overrides)
 
     from odv.experiments.interactive import ScriptedDrag, view
     from odv.experiments.outputs import metrics_table, write_run
+    from odv.outdir import staged
 
+    started = time.time()
     loop = view(scenario, seconds=args.seconds, script=ScriptedDrag() if args.drag else None,
                 screenshot=args.screenshot)
     result = loop.result()
-    if args.out is not None and result.log.n > 1:
-        metrics = write_run(Path(args.out), result, figures=False)
+    if out is not None and result.log.n > 1:
+        with staged(out) as tmp:
+            metrics = write_run(tmp, result, figures=False, started=started)
         print(metrics_table([(f"{scenario.name} view", metrics)]))
-        print(f"wrote {args.out}/")
+        print(f"wrote {out}/")
     return 0
