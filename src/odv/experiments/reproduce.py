@@ -350,7 +350,8 @@ def with_contents(markdown: str) -> str:
     import re
 
     lines = markdown.split("\n")
-    toc, seen = [], {}
+    toc: list[str] = []
+    seen: dict[str, int] = {}
     for line in lines:
         m = re.match(r"^(##+) (.*)$", line)
         if m is None or len(m.group(1)) > 3:
