@@ -1,6 +1,8 @@
 import os
 
-from hypothesis import settings
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: as odv sets it (odv/__init__)
+
+from hypothesis import settings  # noqa: E402
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 

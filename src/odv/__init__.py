@@ -11,7 +11,14 @@ call. ``odv.spatial``, ``odv.estimation``, ``odv.virtual``, ``odv.control`` and
 ``odv.analysis`` import without MuJoCo or matplotlib.
 """
 
+import os
+
 __version__ = "0.1.0"
+
+# odv's linear algebra is on 3x3 to 7x7 matrices: OpenBLAS's threads only cost there (scipy's
+# expm of a 3x3 matrix took 4 ms with them on a loaded 2-core machine, 0.14 ms without). Takes
+# effect when odv is imported before numpy; a value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def _fresh_cache() -> None:
