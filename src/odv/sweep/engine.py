@@ -1,0 +1,168 @@
+"""Running a sweep: the points not yet in the dataset, on Dask distributed (or serially).
+
+Dask's scheduler places the points on the workers, reruns those of a worker that died
+(``distributed.scheduler.allowed-failures`` times before it gives up on a point), and hands
+each finished point back once; the client appends the rows to the Parquet dataset as they
+arrive (:mod:`odv.sweep.store`), so an interrupted sweep loses at most the last ``flush_s``
+seconds of points, and rerunning the same spec runs only the points that are missing.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from odv.errors import ParameterError
+from odv.sweep.point import Job, run_point
+from odv.sweep.spec import Point, SweepSpec
+from odv.sweep.store import Store
+
+#: progress(done, failed, remaining): points finished (stable or unstable), failed, to go
+ProgressFn = Callable[[int, int, int], None]
+
+
+@dataclass
+class Summary:
+    """What a call of :func:`run_sweep` did: points already there, run now (and of those,
+    failed), and lost (their workers died too often: not in the dataset, rerun next time)."""
+
+    out: Path
+    total: int
+    skipped: int
+    ran: int = 0
+    failed: int = 0
+    lost: int = 0
+    lost_errors: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+    workers: int = 0
+
+
+def job(spec: SweepSpec, point: Point) -> Job:
+    return Job(spec.scenario, tuple(spec.overrides(point)), point.id, point.index,
+               tuple(point.values.items()), point.seed, spec.metrics, spec.needs_ideal)
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
+              workers: int | None = None, serial: bool = False,
+              progress: ProgressFn | None = None, flush_s: float = 2.0) -> Summary:
+    """Run the points of ``spec`` that ``out`` does not hold yet; append each as it ends.
+
+    ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); else a
+    local cluster of ``workers`` processes (default: this machine's cores), one thread each.
+    ``serial``: run in this process, without Dask (the reference a distributed sweep equals).
+    """
+    t0 = time.perf_counter()
+    client_cm = _client(scheduler, workers) if not serial else None
+    with client_cm if client_cm is not None else _nothing() as client:
+        store = Store.open(out, spec)
+        done = store.done_ids()
+        todo = [job(spec, p) for p in spec.points() if p.id not in done]
+        summary = Summary(Path(out), spec.n_points, spec.n_points - len(todo))
+        if client is not None:
+            summary.workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        batch = _Batch(store, flush_s)
+        ok = summary.skipped
+
+        def finished(row: dict[str, Any] | None, error: str = "") -> None:
+            nonlocal ok
+            summary.ran += row is not None
+            if row is None:
+                summary.lost += 1
+                summary.lost_errors.append(error)
+            elif row["outcome"] == "failed":
+                summary.failed += 1
+            else:
+                ok += 1
+            if row is not None:
+                batch.add(row)
+            if progress is not None:
+                bad = summary.failed + summary.lost
+                progress(ok, bad, summary.total - ok - bad)
+
+        if progress is not None:
+            progress(ok, 0, len(todo))
+        try:
+            if client is None:
+                for j in todo:
+                    finished(run_point(j))
+            else:
+                _distributed(client, spec, todo, finished)
+        finally:
+            batch.flush()
+    summary.wall_s = time.perf_counter() - t0
+    return summary
+
+
+def _distributed(client, spec: SweepSpec, todo: list[Job],
+                 finished: Callable[..., None]) -> None:
+    from distributed import as_completed
+
+    fp = spec.fingerprint()
+    futures = client.map(run_point, todo, key=[f"odv-point-{fp}-{j.point_id}" for j in todo],
+                         pure=False)
+    seen: set[str] = set()
+    for fut in as_completed(futures, loop=client.loop):
+        if fut.status == "finished":
+            row = fut.result()
+            if row["point_id"] not in seen:  # the scheduler hands each key back once
+                seen.add(row["point_id"])
+                finished(row)
+        else:
+            exc = fut.exception()
+            finished(None, f"{type(exc).__name__}: {exc}")
+        fut.release()
+
+
+class _Batch:
+    """Rows waiting to be written: flushed as one part every ``flush_s`` seconds."""
+
+    def __init__(self, store: Store, flush_s: float) -> None:
+        self.store, self.flush_s = store, flush_s
+        self.rows: list[dict[str, Any]] = []
+        self.t = time.monotonic()
+
+    def add(self, row: dict[str, Any]) -> None:
+        self.rows.append(row)
+        if time.monotonic() - self.t >= self.flush_s:
+            self.flush()
+
+    def flush(self) -> None:
+        self.store.append(self.rows)
+        self.rows, self.t = [], time.monotonic()
+
+
+@contextmanager
+def _nothing() -> Iterator[None]:
+    yield None
+
+
+@contextmanager
+def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A Dask client on the scheduler at ``scheduler``, or on a new local cluster."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ParameterError("odv sweep", "needs Dask and pyarrow: pip install 'odv[sweep]' "
+                             "(or run with --serial)") from None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ParameterError("--scheduler", f"cannot reach a Dask scheduler there "
+                                 f"({type(exc).__name__})", scheduler) from None
+        with client:
+            if not client.scheduler_info()["workers"]:
+                client.wait_for_workers(1, timeout=60)
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.CRITICAL) as cluster, \
+            Client(cluster, set_as_default=False) as client:
+        yield client

@@ -1,0 +1,284 @@
+"""odv sweep: Dask distributed with a worker killed mid-sweep, resume, malformed specs.
+
+A sweep's dataset must hold each point exactly once and equal a serial run of the same spec
+point by point (the noise is seeded per point), whatever happened to the workers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+from odv.cli.main import main  # noqa: E402
+from odv.sweep import load_spec, read_points, run_sweep  # noqa: E402
+
+SCALED = ('scale = ["virtual_object.inertia_G", "virtual_object.K_P", "virtual_object.D_P", '
+          '"virtual_object.K_Theta", "virtual_object.D_Theta"]')
+# 5 delays x 2 virtual masses x 2 estimators = 20 short runs of E1 (0.3 s simulated each)
+SPEC_20 = f"""
+name = "e1_short"
+scenario = "E1"
+set = ["run.duration=0.3"]
+metrics = ["tracking.position_rms_m", "estimate.fz.nrms_raw", "torque.peak_abs_Nm"]
+
+[[parameters]]
+key = "sensor.delay_samples"
+values = [0, 5, 10, 20, 40]
+unit = "control periods"
+
+[[parameters]]
+key = "virtual_object.mass"
+values = [15.0, 0.5]
+unit = "kg"
+{SCALED}
+
+[[parameters]]
+key = "observer.method"
+values = ["dob", "easy"]
+"""
+
+
+def _spec(tmp_path: Path, text: str, name: str = "spec.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _rows(out: Path) -> list[dict]:
+    """The dataset's rows without the wall time (the one column a rerun may change)."""
+    rows = read_points(out).to_pylist()
+    for r in rows:
+        del r["elapsed_s"]
+    return rows
+
+
+def _same(a: list[dict], b: list[dict]) -> bool:
+    def eq(x, y):
+        if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):
+            return True
+        return x == y
+
+    return len(a) == len(b) and all(ra.keys() == rb.keys() and all(eq(ra[k], rb[k]) for k in ra)
+                                    for ra, rb in zip(a, b, strict=True))
+
+
+def _odv(args: list[str]) -> int:
+    """odv's exit code (argparse's usage errors exit through SystemExit)."""
+    try:
+        return main(args)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args], stdout=log.open("w"),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _wait_for(cond, timeout: float, what: str) -> None:
+    t_end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > t_end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A Dask scheduler and two single-thread workers on 127.0.0.1, without nannies (a
+    killed worker stays dead); stopped afterwards."""
+    from distributed import Client
+
+    sched_file = tmp_path / "scheduler.json"
+    procs = [_start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+                     "--no-dashboard", "--scheduler-file", str(sched_file)],
+                    tmp_path / "scheduler.log")]
+    try:
+        _wait_for(sched_file.exists, 60, "the scheduler")
+        for name in ("A", "B"):
+            procs.append(_start(["distributed.cli.dask_worker", "--scheduler-file",
+                                 str(sched_file), "--nthreads", "1", "--no-nanny",
+                                 "--no-dashboard", "--host", "127.0.0.1", "--name", name],
+                                tmp_path / f"worker{name}.log"))
+        client = Client(scheduler_file=str(sched_file), set_as_default=False)
+        client.wait_for_workers(2, timeout=60)
+        yield client, procs
+        client.close()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster):
+    client, procs = cluster
+    spec = load_spec(_spec(tmp_path, SPEC_20))
+    assert spec.n_points == 20
+    worker_a = next(addr for addr, w in client.scheduler_info()["workers"].items()
+                    if w["name"] == "A")
+    out = tmp_path / "dist"
+    seen: dict = {}
+
+    def kill_a_mid_sweep() -> None:
+        """Once 3 points are in the dataset and A is running one, kill A (SIGKILL)."""
+        def ready() -> bool:
+            parts = list((out / "points").glob("part-*.parquet")) if out.exists() else []
+            return len(parts) >= 3 and bool(client.processing(workers=[worker_a])
+                                            .get(worker_a))
+        _wait_for(ready, 120, "three points done and A busy")
+        seen["rows_at_kill"] = len(list((out / "points").glob("part-*.parquet")))
+        seen["running_on_a"] = list(client.processing(workers=[worker_a])[worker_a])
+        os.killpg(procs[1].pid, signal.SIGKILL)
+        procs[1].wait()
+
+    killer = threading.Thread(target=kill_a_mid_sweep, daemon=True)
+    killer.start()
+    summary = run_sweep(spec, out, scheduler=client.scheduler.address, flush_s=0.0)
+    killer.join(timeout=5)
+    assert procs[1].poll() is not None, "worker A was not killed"
+    assert seen["rows_at_kill"] < 20 and seen["running_on_a"], seen
+    assert (summary.ran, summary.failed, summary.lost) == (20, 0, 0)
+    ids_on_a = {k.rsplit("-", 1)[-1] for k in seen["running_on_a"]}
+
+    rows = _rows(out)
+    assert len(rows) == 20 and len({r["point_id"] for r in rows}) == 20
+    assert ids_on_a <= {r["point_id"] for r in rows}  # A's points were rerun on B
+    assert all(r["outcome"] in ("stable", "unstable") for r in rows)
+
+    serial = tmp_path / "serial"
+    run_sweep(spec, serial, serial=True)
+    assert _same(rows, _rows(serial))
+    # the seeds differ from point to point, so the noise does
+    assert len({r["seed"] for r in rows}) == 20
+
+
+def test_resume_runs_only_missing_points_and_keeps_rows(tmp_path):
+    text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0, 5]").replace(
+        "values = [15.0, 0.5]", "values = [15.0]")
+    spec = load_spec(_spec(tmp_path, text))
+    out = tmp_path / "out"
+
+    def stop_after_two(done: int, failed: int, remaining: int) -> None:
+        if done == 2:
+            raise KeyboardInterrupt  # as Ctrl-C would
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, serial=True, progress=stop_after_two)
+    first = read_points(out).to_pylist()
+    assert len(first) == 2  # the finished points were kept
+
+    again = run_sweep(spec, out, serial=True)
+    assert (again.skipped, again.ran) == (2, 2)
+    rows = read_points(out).to_pylist()
+    assert len(rows) == 4 and len({r["point_id"] for r in rows}) == 4
+    assert {r["point_id"]: r["elapsed_s"] for r in first}.items() <= \
+        {r["point_id"]: r["elapsed_s"] for r in rows}.items()  # not rerun
+
+    assert run_sweep(spec, out, serial=True).ran == 0
+    # more values: only the new points run
+    wider = load_spec(_spec(tmp_path, text.replace("values = [0, 5]", "values = [0, 5, 10]"),
+                            "wider.toml"))
+    more = run_sweep(wider, out, serial=True)
+    assert (more.skipped, more.ran) == (4, 2)
+    assert [r["point_index"] for r in read_points(out).to_pylist()] == list(range(6))
+
+
+def test_cli_sweep_and_maps(tmp_path, capsys):
+    """The command on a local cluster of one worker, then --plot from the finished dataset."""
+    text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0, 40]").replace(
+        'values = ["dob", "easy"]', 'values = ["dob"]').replace(
+        'metrics = ["tracking.position_rms_m"', 'metrics = ["fidelity.hand_path_nrms", '
+        '"tracking.position_rms_m"')
+    spec = _spec(tmp_path, text)
+    out = tmp_path / "cli"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    assert "4 points, 0 already done, 4 run on 1 Dask workers" in capsys.readouterr().out
+    assert main(["sweep", str(spec), "--out", str(out), "--serial", "--plot", "--x",
+                 "sensor.delay_samples", "--y", "virtual_object.mass"]) == 0
+    printed = capsys.readouterr().out
+    assert "4 already done, 0 run" in printed
+    png = out / "map_sensor-delay_samples__virtual_object-mass.png"
+    assert f"wrote {png}" in printed and png.read_bytes()[:4] == b"\x89PNG"
+    rows = read_points(out).to_pylist()
+    assert all(0.0 < r["fidelity.hand_path_nrms"] < 10.0 for r in rows
+               if r["outcome"] == "stable")
+
+
+BAD = [
+    ("unknown_top_key", "seed = 0", "sed = 0", "sed: unknown key; did you mean 'seed'?"),
+    ("no_scenario", 'scenario = "E1"', "", "scenario: must name the base scenario"),
+    ("missing_scenario", 'scenario = "E1"', 'scenario = "nope.toml"', "nope.toml"),
+    ("unknown_scenario_key", 'key = "observer.method"', 'key = "observer.metod"',
+     "observer.metod: unknown key; did you mean 'method'?"),
+    ("bad_value", "values = [15.0, 0.5]", "values = [15.0, -0.5]",
+     "virtual_object.mass: must be > 0"),
+    ("bad_string_value", 'values = ["dob", "easy"]', 'values = ["dob", "magic"]',
+     "observer.method"),
+    ("empty_values", 'values = ["dob", "easy"]', "values = []", "must be a non-empty list"),
+    ("mixed_values", 'values = ["dob", "easy"]', 'values = ["dob", 1]', "must all be numbers"),
+    ("two_kinds", 'values = ["dob", "easy"]', 'values = ["dob"]\nstart = 1.0',
+     "needs exactly one of"),
+    ("unknown_metric", '"estimate.fz.nrms_raw"', '"estimate.fz.nrms"', "unknown metric"),
+    ("param_typo", 'unit = "kg"', 'units = "kg"', "unknown key; did you mean 'unit'?"),
+    ("bad_scale_key", '"virtual_object.D_Theta"]', '"virtual_object.D_Thet"]',
+     "virtual_object.D_Thet"),
+    ("samples_without_random", "seed = 0", "seed = 0\nsamples = 3", "samples"),
+    ("bad_toml", "seed = 0", "seed = = 0", "invalid TOML"),
+]
+
+
+@pytest.mark.parametrize("case", BAD, ids=[c[0] for c in BAD])
+def test_malformed_spec_one_line_exit_2_nothing_written(tmp_path, capsys, case):
+    _, old, new, expect = case
+    text = SPEC_20.replace('set = ["run.duration=0.3"]', 'set = ["run.duration=0.3"]\nseed = 0')
+    assert old in text
+    spec = _spec(tmp_path, text.replace(old, new, 1))
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
+    assert expect in err, err
+    assert not out.exists()
+    assert time.perf_counter() - t0 < 30  # refused while checking, not after runs
+
+
+def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys):
+    text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0]").replace(
+        "values = [15.0, 0.5]", "values = [15.0]")
+    spec = _spec(tmp_path, text)
+    out = tmp_path / "out"
+    cases = [
+        (["--plot", "--x", "run.duration"], "--x: must be a parameter"),
+        (["--plot", "--fix", "observer.method=\"magic\""], "--fix"),
+        (["--serial", "--workers", "2"], "--serial"),
+        (["--workers", "0"], "--workers"),
+    ]
+    for flags, expect in cases:
+        assert _odv(["sweep", str(spec), "--out", str(out), *flags]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and expect in err and "\n" not in err, err
+        assert not out.exists()
+    assert main(["sweep", str(spec), "--out", str(out), "--serial"]) == 0
+    other = _spec(tmp_path, text.replace('set = ["run.duration=0.3"]',
+                                         'set = ["run.duration=0.2"]'), "other.toml")
+    assert main(["sweep", str(other), "--out", str(out), "--serial"]) == 2
+    assert "holds the results of another sweep" in capsys.readouterr().err
+    assert len(read_points(out)) == 2
