@@ -111,9 +111,9 @@ def _sweep(args: argparse.Namespace) -> int:
     summary = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers,
                         serial=args.serial, progress=bar)
     bar.done()
-    where = "this process" if args.serial else f"{summary.workers} Dask workers"
+    where = f"on {summary.workers} Dask workers" if summary.workers else "in this process"
     print(f"{spec.name}: {summary.total} points, {summary.skipped} already done, "
-          f"{summary.ran} run on {where} in {summary.wall_s:.1f} s ({summary.failed} failed"
+          f"{summary.ran} run {where} in {summary.wall_s:.1f} s ({summary.failed} failed"
           f"{f', {summary.lost} lost with their workers' if summary.lost else ''})")
     for err in sorted(set(summary.lost_errors))[:3]:
         print(f"  lost: {err}", file=sys.stderr)

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import multiprocessing
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -123,40 +125,92 @@ def _pool_map(fn, jobs: list) -> list:
         return pool.starmap(fn, jobs, chunksize=1)
 
 
-def _easy_case(m_d: float, delay: int, method: str, duration: float) -> dict:
-    sc = load_scenario("E1", [f"sensor.delay_samples={delay}", f"observer.method=\"{method}\""])
-    sc = _short(scaled_virtual_mass(sc, m_d), duration)
-    res = run_scenario(sc)
-    return {
-        "virtual_mass_kg": m_d, "mass_ratio": m_d / sc.observer.mass,
-        "delay_samples": delay, "estimator": method, "diverged": res.diverged,
-        "divergence_time_s": res.divergence_time, "reason": res.divergence_reason,
-    }
+#: the shipped sweep specs (odv.sweep.specs) of the E1 studies, and their --quick versions
+STUDIES: dict[str, dict[str, list]] = {
+    "delay_mass": {"sensor.delay_samples": [0, 5, 20], "virtual_object.mass": [15.0, 1.0]},
+    "e1_easy_vs_dob": {"controller.bandwidth_hz": [5.0, 15.0]}}
+QUICK_SET = ["run.duration=1.5"]
 
 
-def _conditions_case(q_hz: float, bandwidth_hz: float, delay: int, method: str,
-                     duration: float) -> dict:
-    sc = load_scenario("E1", [
-        f"sensor.delay_samples={delay}", f"observer.method=\"{method}\"",
-        f"observer.q_omega_n={2 * np.pi * q_hz}", f"controller.bandwidth_hz={bandwidth_hz}"])
-    res = run_scenario(_short(sc, duration))
-    return {"q_hz": q_hz, "bandwidth_hz": bandwidth_hz, "delay_samples": delay,
-            "estimator": method, "diverged": res.diverged,
-            "divergence_time_s": res.divergence_time, "reason": res.divergence_reason}
+def run_study(name: str, out: Path, quick: bool, client=None) -> tuple[list[dict], list[Path]]:
+    """A sweep spec shipped with odv, run afresh into ``out/sweeps/NAME`` on ``client`` (a
+    Dask client; None: serially): its rows, and its maps. ``quick``: fewer values, shorter
+    runs."""
+    from odv.sweep import load_spec, read_points, run_sweep
+    from odv.sweep.plot import MapRequest, write_maps
+
+    spec = load_spec(name)
+    if quick:
+        spec = spec.restricted(STUDIES[name], QUICK_SET)
+    where = out / "sweeps" / spec.name
+    shutil.rmtree(where, ignore_errors=True)  # the report is made of this code's runs
+    run_sweep(spec, where, client=client, serial=client is None)
+    maps = write_maps(where, spec, MapRequest.from_args(spec, None, None, None, [], None))
+    return read_points(where).to_pylist(), maps
 
 
-def e1_conditions_study(duration: float, q_hz, bandwidths, delay: int) -> list[dict]:
+def _verdict_row(r: dict) -> dict:
+    """The report's fields of a sweep row: unstable (bounded and not oscillating failed), and
+    when (stopped, or the sustained oscillation's onset)."""
+    t = r["divergence_time_s"]
+    t = r["onset_s"] if t is None or math.isnan(t) else t
+    return {"estimator": r["observer.method"], "diverged": r["outcome"] == "unstable",
+            "divergence_time_s": None if t is None or math.isnan(t) else t,
+            "reason": r["reason"] or r["error"]}
+
+
+def easy_instability_study(out: Path, quick: bool, client=None) -> tuple[list[dict], list]:
+    """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass (the
+    sweep spec ``delay_mass``)."""
+    rows, maps = run_study("delay_mass", out, quick, client)
+    m = load_scenario("E1").observer.mass
+    return [{"virtual_mass_kg": r["virtual_object.mass"],
+             "mass_ratio": r["virtual_object.mass"] / m,
+             "delay_samples": r["sensor.delay_samples"], **_verdict_row(r)} for r in rows], maps
+
+
+def e1_conditions_study(out: Path, quick: bool, client=None) -> tuple[list[dict], list]:
     """E1 as in Table III (m_d = 15 kg): does the easy estimate go unstable for another Q
-    bandwidth or controller bandwidth, at a given sensor delay?"""
-    jobs = [(q, b, delay, method, duration) for q in q_hz for b in bandwidths
-            for method in ESTIMATORS]
-    return _pool_map(_conditions_case, jobs)
+    bandwidth or controller bandwidth, at a given sensor delay? (the sweep spec
+    ``e1_easy_vs_dob``)"""
+    from odv.sweep import load_spec
+
+    rows, maps = run_study("e1_easy_vs_dob", out, quick, client)
+    delay = load_spec("e1_easy_vs_dob").base.sensor.delay_samples
+    return [{"q_hz": round(r["observer.q_omega_n"] / (2 * np.pi), 9),
+             "bandwidth_hz": r["controller.bandwidth_hz"], "delay_samples": delay,
+             **_verdict_row(r)} for r in rows], maps
 
 
-def easy_instability_study(duration: float, delays, masses) -> list[dict]:
-    """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass."""
-    jobs = [(m_d, d, method, duration) for m_d in masses for d in delays for method in ESTIMATORS]
-    return _pool_map(_easy_case, jobs)
+def _sweep_client():
+    """A Dask local cluster on this machine's cores for the sweeps, if Dask is installed
+    (else the sweeps run in this process)."""
+    import contextlib
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:
+        _say("      (Dask not installed: the sweeps run in this process; "
+             "pip install 'odv[sweep]' for all cores)")
+        return contextlib.nullcontext()
+    from odv.sweep.engine import dask_client
+
+    return dask_client(None, None)
+
+
+def sweeps_markdown(maps: list[Path], out: Path) -> str:
+    from odv.experiments.stability import criterion_text
+
+    lines = ["", "## The E1 studies as sweeps", "",
+             "The two E1 studies above are the sweep specs `delay_mass` and `e1_easy_vs_dob` "
+             "shipped with odv (`odv sweep NAME --plot` reruns one; docs/sweeps.md), one row "
+             "per run in `sweeps/NAME/points/*.parquet`. Left: the share of runs called "
+             "unstable; right: the rendering's fidelity (the operator's hand path against the "
+             "ideal virtual object's, normalised) over the stable runs. " + criterion_text(),
+             ""]
+    for m in maps:
+        rel = m.relative_to(out).as_posix()
+        lines += [f"![{m.parent.name}]({rel})", ""]
+    return "\n".join(lines)
 
 
 FEATURES = {
@@ -275,11 +329,12 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     clips = scenario_videos(out, 2.0 if quick else 6.0) if _videos() else []
 
     _say("[3/7] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
-    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
-    masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
-    easy_rows = easy_instability_study(1.5 if quick else 3.0, delays, masses)
-    cond_rows = e1_conditions_study(1.5 if quick else 3.0, (5.0, 10.0, 40.0),
-                                    (5.0, 15.0) if quick else (5.0, 15.0, 30.0), 5)
+    from odv.sweep.store import require_pyarrow
+
+    require_pyarrow()
+    with _sweep_client() as client:
+        easy_rows, maps = easy_instability_study(out, quick, client)
+        cond_rows, cond_maps = e1_conditions_study(out, quick, client)
     write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
                                                          "filter_and_gains": cond_rows}))
 
@@ -300,7 +355,8 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
                                                     feat_rows, quick) + ident_markdown(ident)
-                 + report_3d.markdown(arms) + videos_markdown(out, clips))
+                 + report_3d.markdown(arms) + videos_markdown(out, clips)
+                 + sweeps_markdown(maps + cond_maps, out))
     _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
 

@@ -21,7 +21,7 @@ from typing import Any
 from odv.errors import ParameterError
 from odv.sweep.point import Job, run_point
 from odv.sweep.spec import Point, SweepSpec
-from odv.sweep.store import Store
+from odv.sweep.store import Store, require_pyarrow
 
 #: progress(done, failed, remaining): points finished (stable or unstable), failed, to go
 ProgressFn = Callable[[int, int, int], None]
@@ -49,20 +49,26 @@ def job(spec: SweepSpec, point: Point) -> Job:
 
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
-              workers: int | None = None, serial: bool = False,
+              workers: int | None = None, serial: bool = False, client: Any = None,
               progress: ProgressFn | None = None, flush_s: float = 2.0) -> Summary:
     """Run the points of ``spec`` that ``out`` does not hold yet; append each as it ends.
 
     ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); else a
     local cluster of ``workers`` processes (default: this machine's cores), one thread each.
     ``serial``: run in this process, without Dask (the reference a distributed sweep equals).
+    ``client``: a Dask client to use (several sweeps on one cluster).
     """
+    require_pyarrow()
     t0 = time.perf_counter()
-    client_cm = _client(scheduler, workers) if not serial else None
-    with client_cm if client_cm is not None else _nothing() as client:
-        store = Store.open(out, spec)
-        done = store.done_ids()
-        todo = [job(spec, p) for p in spec.points() if p.id not in done]
+    store = Store.open(out, spec)
+    done = store.done_ids()
+    todo = [job(spec, p) for p in spec.points() if p.id not in done]
+    if client is not None:
+        context = _given(client)
+    else:  # no cluster to start when every point is done
+        context = dask_client(scheduler, workers) if todo and not serial else _given(None)
+    with context as client:
+        store.create()
         summary = Summary(Path(out), spec.n_points, spec.n_points - len(todo))
         if client is not None:
             summary.workers = len(client.scheduler_info(n_workers=-1)["workers"])
@@ -138,12 +144,12 @@ class _Batch:
 
 
 @contextmanager
-def _nothing() -> Iterator[None]:
-    yield None
+def _given(client: Any) -> Iterator[Any]:
+    yield client
 
 
 @contextmanager
-def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A Dask client on the scheduler at ``scheduler``, or on a new local cluster."""
     try:
         from distributed import Client, LocalCluster
@@ -152,13 +158,17 @@ def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
                              "(or run with --serial)") from None
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="10s", set_as_default=False)
+            client = Client(scheduler, timeout="5s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ParameterError("--scheduler", f"cannot reach a Dask scheduler there "
                                  f"({type(exc).__name__})", scheduler) from None
         with client:
             if not client.scheduler_info()["workers"]:
-                client.wait_for_workers(1, timeout=60)
+                try:
+                    client.wait_for_workers(1, timeout=60)
+                except TimeoutError:
+                    raise ParameterError("--scheduler", "has no worker (waited 60 s)",
+                                         scheduler) from None
             yield client
         return
     n = workers or os.cpu_count() or 1

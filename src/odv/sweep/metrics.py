@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from odv.experiments.runner import RunResult
+from odv.experiments.stability import verdict
 
 #: name -> (type, unit): "float", "int", "str" or "floats" (a list, one per joint)
 METRICS: dict[str, tuple[str, str]] = {
@@ -32,6 +33,9 @@ METRICS: dict[str, tuple[str, str]] = {
     **{f"stability.controller_counters.{k}": ("int", "1") for k in (
         "nonfinite_count", "saturation_count", "singular_count", "limit_count",
         "bad_samples")},
+    **{f"stability.verdict.{k}": ("float", u) for k, u in (
+        ("torque_band_ratio", "1"), ("tracking_band_m", "m"), ("saturation_fraction", "1"),
+        ("port_power_W", "W"))},
     "torque.peak_abs_Nm": ("floats", "N m"),
 }
 
@@ -44,8 +48,10 @@ OUTCOME_COLUMNS: dict[str, tuple[str, str]] = {
     "point_id": ("str", ""),           # a hash of the point's parameter values
     "point_index": ("int", ""),        # its place in the spec's order
     "outcome": ("str", ""),            # "stable", "unstable" or "failed"
-    "divergence_time_s": ("float", "s"),
-    "divergence_reason": ("str", ""),
+    "reason": ("str", ""),             # why unstable (the verdict's reason)
+    "divergence_time_s": ("float", "s"),  # when the run was stopped as unbounded
+    "onset_s": ("float", "s"),         # when a sustained oscillation began
+    "conclusive": ("bool", ""),        # long enough for the oscillation criterion
     "error": ("str", ""),              # why a point failed (its run raised)
     "seed": ("int", ""),               # sensor.seed of the run
     "odv_version": ("str", ""),
@@ -54,10 +60,16 @@ OUTCOME_COLUMNS: dict[str, tuple[str, str]] = {
 OUTCOMES = ("stable", "unstable", "failed")
 
 
-def verdict(result: RunResult) -> str:
-    """A run's stability verdict: "unstable" when the runner stopped it as diverged
-    (non-finite state, a joint speed or E's tracking error over the scenario's limits)."""
-    return "unstable" if result.diverged else "stable"
+def outcome(result: RunResult) -> dict[str, Any]:
+    """A run's outcome columns from odv's stability verdict (bounded and not oscillating,
+    :func:`odv.experiments.stability.verdict`)."""
+    v = verdict(result)
+    nan = float("nan")
+    return {"outcome": "stable" if v.stable else "unstable", "reason": v.reason,
+            "divergence_time_s": float(result.divergence_time) if result.diverged and
+            result.divergence_time is not None else nan,
+            "onset_s": nan if v.onset_s is None else float(v.onset_s),
+            "conclusive": bool(v.conclusive)}
 
 
 def pick(metrics: dict, name: str) -> Any:

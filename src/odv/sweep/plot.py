@@ -132,7 +132,8 @@ def _figure(spec: SweepSpec, req: MapRequest, rows: list[dict]) -> bytes:
         else:
             _scatter(fig, ax_s, ax_f, sub, px, py, req, f_label)
         ax_s.set_title(f"{title}stability (share of runs unstable)")
-        ax_f.set_title(f"{title}fidelity: worst {req.fidelity} over stable runs", fontsize=9)
+        kind = "fidelity: " if req.fidelity.startswith("fidelity.") else ""
+        ax_f.set_title(f"{title}{kind}worst {req.fidelity} over stable runs", fontsize=9)
     fixed = ", ".join(f"{k} = {_fmt(v)}" for k, v in req.fix)
     others = [k for k in spec.keys if k not in (req.x, req.y, req.by, *dict(req.fix))]
     note = "; ".join(s for s in (f"fixed: {fixed}" if fixed else "",

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from odv import __version__
-from odv.sweep.metrics import METRICS, pick, verdict
+from odv.sweep.metrics import METRICS, outcome, pick
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,8 @@ def run_point(job: Job) -> dict[str, Any]:
     t0 = time.perf_counter()
     row: dict[str, Any] = {"point_id": job.point_id, "point_index": job.point_index,
                            **dict(job.values), "seed": job.seed, "odv_version": __version__,
-                           "divergence_time_s": math.nan, "divergence_reason": "",
-                           "error": ""}
+                           "reason": "", "divergence_time_s": math.nan, "onset_s": math.nan,
+                           "conclusive": None, "error": ""}
     try:
         scenario = load_scenario(job.scenario, list(job.overrides))
         result = run_scenario(scenario)
@@ -51,10 +51,7 @@ def run_point(job: Job) -> dict[str, Any]:
         row.update(outcome="failed", error=f"{type(exc).__name__}: {exc}",
                    **{m: None for m in job.metrics})
     else:
-        row["outcome"] = verdict(result)
-        if result.diverged:
-            row["divergence_time_s"] = float(result.divergence_time or 0.0)
-            row["divergence_reason"] = result.divergence_reason
+        row.update(outcome(result))
         for m in job.metrics:
             row[m] = _typed(pick(metrics, m), METRICS[m][0])
     row["elapsed_s"] = time.perf_counter() - t0

@@ -37,6 +37,7 @@ that way when the spec loads, before any run.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -161,6 +162,13 @@ class SweepSpec:
     def seeds_swept(self) -> bool:
         return "sensor.seed" in self.keys or any(s.split("=")[0].strip() == "sensor.seed"
                                                  for s in self.set)
+
+    def restricted(self, values: dict[str, list], extra_set: list[str]) -> SweepSpec:
+        """The same sweep with fewer values of some parameters and more ``set`` (a quick
+        version of a shipped study)."""
+        params = tuple(dataclasses.replace(p, values=tuple(values[p.key])) if p.key in values
+                       else p for p in self.parameters)
+        return dataclasses.replace(self, parameters=params, set=(*self.set, *extra_set))
 
     def parameter(self, key: str) -> Parameter:
         for p in self.parameters:

@@ -24,6 +24,15 @@ from odv.sweep.spec import SweepSpec
 _TYPES = ("int", "float", "str", "bool", "floats")
 
 
+def require_pyarrow() -> None:
+    """A clear error, before any run, when the sweep extra is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("pyarrow") is None:
+        raise ParameterError("odv sweep", "writes Parquet with pyarrow: pip install "
+                             "'odv[sweep]'")
+
+
 def _arrow_type(kind: str):
     import pyarrow as pa
 
@@ -37,8 +46,8 @@ def columns(spec: SweepSpec) -> list[tuple[str, str, str]]:
     oc = OUTCOME_COLUMNS
     head = [(k, *oc[k]) for k in ("point_id", "point_index")]
     params = [(p.key, p.kind, p.unit) for p in spec.parameters]
-    outcome = [(k, *oc[k]) for k in ("outcome", "divergence_time_s", "divergence_reason",
-                                     "error")]
+    outcome = [(k, *oc[k]) for k in ("outcome", "reason", "divergence_time_s", "onset_s",
+                                     "conclusive", "error")]
     metrics = [(m, *METRICS[m]) for m in spec.metrics]
     tail = [(k, *oc[k]) for k in ("seed", "odv_version", "elapsed_s")]
     return head + params + outcome + metrics + tail
@@ -63,7 +72,9 @@ class Store:
 
     @classmethod
     def open(cls, out: str | Path, spec: SweepSpec) -> Store:
-        """The store in ``out``, created or resumed (refused if it holds another spec)."""
+        """The store in ``out``, new or to resume (refused if it holds another spec); nothing
+        is written until :meth:`create`."""
+        require_pyarrow()
         store = cls(Path(out), spec)
         meta = store.out / "sweep.json"
         fp = spec.fingerprint()
@@ -79,14 +90,18 @@ class Store:
         elif store.parts.exists() and any(store.parts.iterdir()):
             raise ParameterError("--out", f"{out} holds results without a sweep.json; choose "
                                  "another directory")
-        store.parts.mkdir(parents=True, exist_ok=True)
-        write_atomic(meta, json.dumps({
-            "sweep": spec.name, "spec": spec.source, "fingerprint": fp,
+        return store
+
+    def create(self) -> None:
+        """The dataset's folder and sweep.json (the spec, its fingerprint, the columns)."""
+        spec = self.spec
+        self.parts.mkdir(parents=True, exist_ok=True)
+        write_atomic(self.out / "sweep.json", json.dumps({
+            "sweep": spec.name, "spec": spec.source, "fingerprint": spec.fingerprint(),
             "scenario": spec.scenario, "set": list(spec.set), "seed": spec.seed,
             "points": spec.n_points, "odv_version": __version__,
             "columns": [{"name": n, "type": k, "unit": u} for n, k, u in columns(spec)],
         }, indent=2) + "\n")
-        return store
 
     def done_ids(self) -> set[str]:
         """The ids of the points already in the dataset."""
