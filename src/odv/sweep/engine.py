@@ -9,6 +9,7 @@ seconds of points, and rerunning the same spec runs only the points that are mis
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import time
@@ -23,6 +24,8 @@ from odv.sweep.point import Job, run_point
 from odv.sweep.spec import Point, SweepSpec
 from odv.sweep.store import Store, require_pyarrow
 
+#: points submitted ahead of the finished ones: per worker, and at least
+WINDOW_PER_WORKER, WINDOW_MIN = 4, 64
 #: progress(done, failed, remaining): points finished (stable or unstable), failed, to go
 ProgressFn = Callable[[int, int, int], None]
 
@@ -107,13 +110,23 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
 
 def _distributed(client, spec: SweepSpec, todo: list[Job],
                  finished: Callable[..., None]) -> None:
+    """Submit the points as a moving window (a few per worker ahead), so that the scheduler
+    holds thousands of tasks at most, whatever the sweep's size."""
     from distributed import as_completed
 
     fp = spec.fingerprint()
-    futures = client.map(run_point, todo, key=[f"odv-point-{fp}-{j.point_id}" for j in todo],
-                         pure=False)
+    pending = iter(todo)
+    window = max(WINDOW_MIN, WINDOW_PER_WORKER * len(client.scheduler_info()["workers"]))
+    running = as_completed(loop=client.loop)
+
+    def submit(n: int) -> None:
+        for j in itertools.islice(pending, n):
+            running.add(client.submit(run_point, j, key=f"odv-point-{fp}-{j.point_id}",
+                                      pure=False))
+
+    submit(window)
     seen: set[str] = set()
-    for fut in as_completed(futures, loop=client.loop):
+    for fut in running:
         if fut.status == "finished":
             row = fut.result()
             if row["point_id"] not in seen:  # the scheduler hands each key back once
@@ -123,6 +136,7 @@ def _distributed(client, spec: SweepSpec, todo: list[Job],
             exc = fut.exception()
             finished(None, f"{type(exc).__name__}: {exc}")
         fut.release()
+        submit(1)
 
 
 class _Batch:
