@@ -81,6 +81,7 @@ def bench(n_workers: int, spec, tmp: Path) -> dict:
         "workers": n_workers, "points": s.ran, "wall_s": s.wall_s,
         "points_per_s": s.ran / s.wall_s, "point_s_mean": busy / s.ran,
         "overhead_per_point_ms": 1e3 * (s.wall_s * n_workers - busy) / s.ran,
+        "efficiency": busy / (s.wall_s * n_workers),
         "noop_task_ms": 1e3 * noop_s, "cluster_start_s": t_start,
         "worker_rss_mb": rss, "parts": len(parts),
         "bytes_per_point": sum(p.stat().st_size for p in parts) / s.ran,
@@ -107,19 +108,24 @@ def main() -> dict:
         compact = one.stat().st_size / spec.n_points
     print(f"{spec.n_points} points of E1, {args.duration:g} s simulated each; "
           f"{os.cpu_count()} cores")
-    print("| workers | points/s | mean point [s] | overhead/point [ms] | no-op task [ms] "
-          "| cluster start [s] | worker RSS [MB] | bytes/point (parts) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| workers | points/s | mean point [s] | efficiency | overhead/point [ms] | "
+          "no-op task [ms] | cluster start [s] | worker RSS [MB] | bytes/point (parts) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['workers']} | {r['points_per_s']:.2f} | {r['point_s_mean']:.3f} | "
-              f"{r['overhead_per_point_ms']:.1f} | {r['noop_task_ms']:.2f} | "
+              f"{r['efficiency']:.2f} | {r['overhead_per_point_ms']:.1f} | "
+              f"{r['noop_task_ms']:.2f} | "
               f"{r['cluster_start_s']:.1f} | {r['worker_rss_mb']:.0f} | "
               f"{r['bytes_per_point']:.0f} |")
     speedup = rows[1]["points_per_s"] / rows[0]["points_per_s"]
-    print(f"speed-up on 2 workers: {speedup:.2f}x; one compacted Parquet file: "
-          f"{compact:.0f} bytes/point")
+    # the shared machine's load changes a point's cost between the two runs: the speed-up
+    # at equal cost per point is 2 x the ratio of the parallel efficiencies
+    fair = 2 * rows[1]["efficiency"] / rows[0]["efficiency"]
+    print(f"speed-up on 2 workers: {speedup:.2f}x measured, {fair:.2f}x at equal cost per "
+          f"point; one compacted Parquet file: {compact:.0f} bytes/point")
     out = {"duration_s": args.duration, "points": spec.n_points, "runs": rows,
-           "speedup_2": speedup, "compact_bytes_per_point": compact}
+           "speedup_2": speedup, "speedup_2_equal_cost": fair,
+           "compact_bytes_per_point": compact}
     path = Path("results/bench/sweep.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")
