@@ -306,6 +306,9 @@ def provenance_markdown(prov: str) -> str:
 
 def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     from odv.analysis import write_one_dof_results
+    from odv.sweep.store import require_pyarrow
+
+    require_pyarrow()  # the E1 studies are sweeps (before any work)
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -329,9 +332,6 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     clips = scenario_videos(out, 2.0 if quick else 6.0) if _videos() else []
 
     _say("[3/7] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
-    from odv.sweep.store import require_pyarrow
-
-    require_pyarrow()
     with _sweep_client() as client:
         easy_rows, maps = easy_instability_study(out, quick, client)
         cond_rows, cond_maps = e1_conditions_study(out, quick, client)
