@@ -95,3 +95,18 @@ def test_the_lifted_box_weighs_what_the_virtual_box_weighs():
     f_up = L["F_a_H_true_fz"][late]  # H has the box's axes, Z_E = Z_H down: up is -f_z
     assert -f_up.mean() == pytest.approx(9.81, rel=0.005)
     assert np.abs(L["F_m_E_meas_fz"]).max() > 30.0  # the sensor carries the real box
+
+
+def test_inertia_ratio_of_a_body_against_itself_is_one_and_E4s_is_below_one():
+    """The least generalised eigenvalue of the virtual and real spatial inertias about G:
+    E3's free 1 kg box against the 4 kg box (same centre, scaled inertia) is exactly 1/4;
+    E4's virtual beam, its mass at the pivot, is lighter than the real beam (centre 0.4 m
+    out) in the direction coupling the pivot's translation with the turn. There, with the
+    virtual (1 kg, I = 0.2133 kg m^2 about the pivot) against the real (1 kg at c = 0.4 m,
+    the same I about the pivot): det(diag(m, I) - l [[m, m c], [m c, I]]) = 0 gives
+    l = sqrt(I) / (sqrt(I) + c sqrt(m))."""
+    from odv.experiments.report_3d import inertia_ratio
+
+    assert inertia_ratio("E3_lift") == pytest.approx(0.25, rel=1e-12)
+    s = np.sqrt(0.2133)
+    assert inertia_ratio("E4_beam") == pytest.approx(s / (s + 0.4), rel=1e-9)

@@ -82,6 +82,34 @@ def _case(label: str, name: str, method: str, overrides: list[str], duration: fl
     return {"row": row, "trace": trace}
 
 
+def inertia_ratio(name: str) -> float:
+    """The smallest ratio of the virtual object's to the real object's inertia over all
+    directions of motion about G: the least generalised eigenvalue of the two 6x6 spatial
+    inertias (about G, in G's axes). Below 1 the virtual object is lighter than the real one
+    in some direction (a translation of G coupled with a turn, for a real object whose centre
+    of gravity is off G)."""
+    import scipy.linalg
+
+    def tensor(x) -> np.ndarray:  # validated by the scenario: 3 moments or a 3x3 tensor
+        a = np.asarray(x, dtype=float)
+        return np.diag(a) if a.ndim == 1 else a
+
+    sc = load_scenario(name)
+    ob, vo = sc.object, sc.virtual_object
+    R_GE = np.asarray(ob.R_EG).T
+    R_GB = R_GE @ np.asarray(ob.R_EB)
+    c = R_GE @ (np.asarray(ob.p_EB_E) - np.asarray(ob.p_EG_E))  # B from G, in G
+    C = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    if ob.mass is None:
+        raise ValueError(f"{name}: its [object] gives no mass (the model file's object)")
+    m = float(ob.mass)
+    I_G = R_GB @ tensor(ob.inertia_B) @ R_GB.T - m * C @ C
+    real = np.block([[m * np.eye(3), -m * C], [m * C, I_G]])
+    virtual = np.block([[vo.mass * np.eye(3), np.zeros((3, 3))],
+                        [np.zeros((3, 3)), tensor(vo.inertia_G)]])
+    return float(scipy.linalg.eigh(virtual, real, eigvals_only=True)[0])
+
+
 def _ideal(sc):
     """The ideal-object run, and how many of its virtual model's steps met the ZYZ law's
     singular set."""
@@ -102,8 +130,10 @@ def _ideal(sc):
     return ideal, int(made[-1].singular_count) if made else 0
 
 
-def study(out: Path, quick: bool = False) -> list[dict]:
-    """Every case (in worker processes), the figures and arms_3d.json; returns the rows."""
+def study(out: Path, quick: bool = False) -> dict:
+    """Every case (in worker processes), the figures and arms_3d.json: the rows of the cases
+    (``cases``) and of E3 against E5 through the position interface (``position_interface``)."""
+    from odv.experiments.position_interface import e5_comparison_rows
     from odv.experiments.reproduce import _pool_map
 
     d = out / "arms_3d"
@@ -114,9 +144,10 @@ def study(out: Path, quick: bool = False) -> list[dict]:
     for s in SCENARIOS:
         write_atomic(d / f"{s}.png", figure_png(s, by_label[f"{s}_dob"]["trace"],
                                                 by_label[f"{s}_easy"]["trace"]))
-    rows = [r["row"] for r in results]
-    write_atomic(out / "arms_3d.json", to_json(rows))
-    return rows
+    found = {"cases": [r["row"] for r in results],
+             "position_interface": e5_comparison_rows(3.0 if quick else None)}
+    write_atomic(out / "arms_3d.json", to_json(found))
+    return found
 
 
 def figure_png(name: str, dob: dict, easy: dict) -> bytes:
@@ -164,8 +195,11 @@ def _pct(x) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{100 * x:.1f} %"
 
 
-def markdown(rows: list[dict]) -> str:
-    """The report's section on the 6- and 7-joint arms."""
+def markdown(found: dict) -> str:
+    """The report's section on the 6- and 7-joint arms (from :func:`study`)."""
+    from odv.experiments.position_interface import e5_markdown
+
+    rows = found["cases"]
     by = {r["label"]: r for r in rows}
     lines = [
         "## The method on 6- and 7-joint arms in 3-D",
@@ -199,6 +233,24 @@ def markdown(rows: list[dict]) -> str:
               "estimate (dotted) against the same operator on the ideal virtual object (thick, "
               "pale).*", ""]
     lines += _findings(by)
+    e5 = found["position_interface"]
+    lines += [
+        "### Through a joint-position interface (E5)",
+        "",
+        "E5_position drives the 6-joint arm as robots without torque control are driven: the "
+        "virtual model's reference goes to the robot as joint targets through damped-least-"
+        "squares differential inverse kinematics, and the robot's own stiff joint servo "
+        "(simulated) follows them (docs/position_interface.md). Against E3_lift, the same "
+        "box and virtual box through the torque interface:",
+        "",
+        e5_markdown(e5),
+        "",
+        "Admittance control renders a virtual mass only above a lower limit set by the stiff "
+        "inner loop, the operator's stiffness and the delays (Keemink et al. 2018): E3's "
+        "1 kg box is below it here, and the loop through the operator's hand grows until the "
+        "run stops. The torque interface renders it.",
+        "",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -241,10 +293,10 @@ def _findings(by: dict) -> list[str]:
         f"{d15['saturated_periods']} periods with a wrist torque at its 12 N m limit; easy: "
         f"{'stable' if e15['stable'] else e15['verdict']}, {e15['saturated_periods']} "
         "saturated periods. The beam's 1 kg sits 0.4 m from the pivot the virtual object turns "
-        "about, so in the directions that couple the pivot's translation with the beam's turn "
-        "the virtual-to-real inertia ratio is about 0.5 (a generalised eigenvalue of the two "
-        "inertia matrices about G), where the sampled DOB loop has little margin. E4 runs at "
-        "10 Hz.")
+        "about, so in the direction that couples the pivot's translation with the beam's turn "
+        f"the virtual object has {inertia_ratio('E4_beam'):.2f} times the real one's inertia "
+        "(the least generalised eigenvalue of the two spatial inertias about G), where the "
+        "sampled DOB loop has little margin. E4 runs at 10 Hz.")
     z = by["E4_beam_dob_zyz"]
     out.append(
         f"- *E4 with the paper's ZYZ law.* The ideal virtual beam's law met its singular set in "
