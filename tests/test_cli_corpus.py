@@ -377,6 +377,8 @@ OUT_CASES = [
     ("below_a_file", "inputs/a_file/run", "--out: is below"),
     ("deep_below_a_file", "inputs/a_file/x/y/z", "which is not a directory"),
     ("foreign_directory", "inputs/notes", "--out: is a directory with other content than odv's"),
+    ("working_directory", ".", "--out: contains the working directory"),
+    ("parent_of_working_directory", "..", "--out: contains the working directory"),
     ("unwritable", "/proc/odv-out", "--out: cannot be written"),
 ]
 

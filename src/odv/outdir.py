@@ -47,6 +47,10 @@ def check_out_dir(path: str | os.PathLike[str] | None, flag: str = "--out") -> P
     if path is None or str(path).strip() == "":
         raise ParameterError(flag, "must be a directory path", "" if path is None else path)
     out = Path(path)
+    cwd = Path.cwd().resolve()
+    if out.resolve() == cwd or out.resolve() in cwd.parents:
+        raise ParameterError(flag, "contains the working directory (odv replaces its output "
+                             "directory whole)", str(out))
     if out.exists() or out.is_symlink():
         if not out.is_dir():
             raise ParameterError(flag, "exists and is not a directory", str(out))

@@ -1,4 +1,20 @@
-"""Flags several commands share, with their checks (a new command adds them the same way)."""
+"""Flags several commands share, with their checks.
+
+A new command gets odv's boundary the same way as ``simulate`` (``odv/cli/simulate.py``):
+
+1. parse and validate every input first, raising :class:`odv.errors.ParameterError` (files
+   with ``odv.config.load_toml``, tables with ``odv.config.from_mapping``, which checks the
+   dataclass's type hints; values with ``odv.validation``; costs with ``within_limit``, and
+   ``add_limit_flag`` so the user can raise them): ``odv.cli.main`` prints the one line and
+   exits 2;
+2. ``out = odv.outdir.check_out_dir(args.out)`` before any work;
+3. write inside ``with odv.outdir.staged(out) as tmp:`` (complete or absent, provenance.json);
+4. return the exit status (``odv.experiments.outputs.EXIT_CODES`` for a run's outcome);
+5. add its bad inputs to ``tests/test_cli_corpus.py`` (its ``--out`` to ``OUT_COMMANDS``).
+
+SIGINT/SIGTERM need nothing: they unwind the command like Ctrl-C (``odv.cli.main``); a loop
+that stays in compiled code for long returns to Python every few tens of milliseconds.
+"""
 
 from __future__ import annotations
 
