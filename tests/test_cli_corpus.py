@@ -173,6 +173,8 @@ def workdir(tmp_path, monkeypatch):
     """A fresh working directory with an inputs/ folder; fails the test if any work starts
     or if a file appears or disappears."""
     import odv.analysis
+    import odv.driver.loop
+    import odv.driver.sim
     import odv.experiments.reproduce
     import odv.experiments.runner
     import odv.identification.experiment
@@ -188,6 +190,8 @@ def workdir(tmp_path, monkeypatch):
                          (odv.identification.experiment, "identify_in_simulation"),
                          (odv.analysis, "analyze_continuous"),
                          (odv.analysis, "stability_map"),
+                         (odv.driver.loop, "run_driver"),
+                         (odv.driver.sim, "SimRobot"),
                          (odv.outdir, "staged")]:
         monkeypatch.setattr(module, name, no_work)
     (tmp_path / "inputs").mkdir()
@@ -369,6 +373,7 @@ OUT_COMMANDS = {
     "identify": ["identify", "E2"],
     "one-dof": ["analyze", "one-dof"],
     "stability-map": ["analyze", "stability-map"],
+    "run": ["run", "fr3_mass"],
 }
 OUT_CASES = [
     ("empty", "", "--out: must be a directory path (got '')"),

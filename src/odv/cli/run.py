@@ -79,9 +79,11 @@ def _run(args: argparse.Namespace) -> int:
 
         ft_config = NetFTConfig.from_url(args.ft)
     from odv.experiments.scenario import load_scenario
+    from odv.outdir import check_out_dir
 
     scenario = load_scenario(args.scenario, args.overrides)
-    out = Path(args.out or Path("results") / f"{scenario.name}_{args.robot}")
+    out = check_out_dir(Path("results") / f"{scenario.name}_{args.robot}" if args.out is None
+                        else args.out)
     if args.robot == "sim":
         return _run_sim(args, scenario, out)
     return _run_franka(args, scenario, ft_config, out)
@@ -107,9 +109,7 @@ def _run_sim(args, scenario, out: Path) -> int:
     params = DriverParams(duration=scenario.run.duration, tare_time=0.0, deadline=1e9)
     sup = scenario.supervisor if scenario.supervisor.enabled else None
     res = run_driver(robot.cycle, robot, sensor, params, sup)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "log.csv").write_text(robot.run.log.to_csv())
-    return _write(out, scenario, res, "sim", {})
+    return _write(out, scenario, res, "sim", {}, {"log.csv": robot.run.log.to_csv()})
 
 
 def _run_franka(args, scenario, ft_config, out: Path) -> int:
@@ -173,12 +173,36 @@ def _dry_run(args, scenario, client, check) -> int:
     return 0
 
 
-def _write(out: Path, scenario, res, robot: str, extra: dict) -> int:
+def _write(out: Path, scenario, res, robot: str, extra: dict,
+           files: dict[str, str] | None = None) -> int:
+    """driver.csv, summary.json, scenario.toml and ``files`` into ``out``, whole (staged)."""
+    from odv.outdir import staged
+
+    with staged(out) as tmp:
+        summary = _write_into(tmp, scenario, res, robot, extra, files or {})
+    f = summary["figures"]
+    print(f"{scenario.name} on {robot}: {res.n} periods, E moved {f['excursion_peak_m'] * 1e3:.1f}"
+          f" mm (peak), tracking {f['tracking_rms_m'] * 1e3:.3f} mm RMS; compute "
+          f"{summary['compute'].get('p50_us', 0):.0f} us median, "
+          f"{summary['compute'].get('p99_us', 0):.0f} us p99")
+    print(f"wrote {out}/")
+    if res.failed:
+        return _fail(res.stop_reason)
+    if res.stop_reason:
+        print(f"stopped early: {res.stop_reason}")
+    return 0
+
+
+def _write_into(out: Path, scenario, res, robot: str, extra: dict, files: dict) -> dict:
     import numpy as np
 
+    from odv.config import write_atomic
     from odv.driver.loop import MODES
+    from odv.experiments.outputs import scenario_toml
 
-    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        write_atomic(out / name, text)
+    write_atomic(out / "scenario.toml", scenario_toml(scenario))
     n = res.q.shape[1]
     cols = (["t [s]"] + [f"q{i} [rad]" for i in range(1, n + 1)]
             + [f"tau{i} [N m]" for i in range(1, n + 1)]
@@ -200,15 +224,5 @@ def _write(out: Path, scenario, res, robot: str, extra: dict) -> int:
         "modes": {m: int((res.mode == i).sum()) for i, m in enumerate(MODES)},
         "supervisor_events": [str(e) for e in res.events], **extra,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    f = summary["figures"]
-    print(f"{scenario.name} on {robot}: {res.n} periods, E moved {f['excursion_peak_m'] * 1e3:.1f}"
-          f" mm (peak), tracking {f['tracking_rms_m'] * 1e3:.3f} mm RMS; compute "
-          f"{summary['compute'].get('p50_us', 0):.0f} us median, "
-          f"{summary['compute'].get('p99_us', 0):.0f} us p99")
-    print(f"wrote {out}/")
-    if res.failed:
-        return _fail(res.stop_reason)
-    if res.stop_reason:
-        print(f"stopped early: {res.stop_reason}")
-    return 0
+    write_atomic(out / "summary.json", json.dumps(summary, indent=1))
+    return summary
