@@ -138,3 +138,34 @@ def test_the_drive_is_a_first_order_lag_at_the_physics_rate():
     run.plant_period()
     # 4 substeps of y += a (u - y), a = 1 - exp(-2 pi f_c h): y = 1 - exp(-2 pi f_c 4 h)
     assert np.allclose(ctrl[act] - tau0, 1.0 - np.exp(-2 * np.pi * f_c * 4 * h), rtol=1e-12)
+
+
+def test_the_sensors_own_low_pass_is_first_order_at_the_sampling_period():
+    from odv.sim.sensors import ForceTorqueSensor, ForceTorqueSensorParams
+
+    ideal = ForceTorqueSensorParams.ideal()
+    f_c, dt = 20.0, 0.002
+    sensor = ForceTorqueSensor(ForceTorqueSensorParams(**{
+        **{k: getattr(ideal, k) for k in ("delay_samples", "noise_std", "bias", "resolution",
+                                          "range")}, "lowpass_hz": f_c}), dt)
+    sensor.step(np.zeros(6))  # starts the filter at rest
+    out = [sensor.step(np.ones(6))[2] for _ in range(10)]
+    a = 1.0 - np.exp(-2 * np.pi * f_c * dt)
+    assert np.allclose(out, 1.0 - (1.0 - a) ** np.arange(1, 11), rtol=1e-12)
+
+
+def test_co_contraction_stiffens_the_arm_and_keeps_its_damping_ratio():
+    from odv.sim.operator import OperatorParams
+
+    relaxed, tense = OperatorParams(), OperatorParams(co_contraction=4.0)
+    assert tense.arm_natural_frequency == pytest.approx(2.0 * relaxed.arm_natural_frequency)
+    from odv.sim import kernels as K
+    from odv.sim.operator import Operator
+
+    P0, P1 = Operator(relaxed, 0.0005).P, Operator(tense, 0.0005).P
+    # damping ratio D / (2 sqrt(K m)) unchanged: D doubles when K quadruples
+    assert P1[K.OP_KA] == pytest.approx(4.0 * P0[K.OP_KA])
+    assert P1[K.OP_DA] == pytest.approx(2.0 * P0[K.OP_DA])
+    assert P1[K.OP_KW] == pytest.approx(4.0 * P0[K.OP_KW])
+    with pytest.raises(ParameterError, match="co_contraction"):
+        OperatorParams(co_contraction=0.0)

@@ -98,6 +98,7 @@ FTP_BIAS = _p.add(6)
 FTP_STD = _p.add(6)  #: noise standard deviation per axis
 FTP_RES = _p.add(6)  #: quantisation step per axis (0: none)
 FTP_RANGE = _p.add(6)  #: saturation |value| per axis (inf: none)
+FTP_LP = _p.add(1)  #: the sensor's own low-pass gain per sample, 1 - exp(-2 pi f_c T) (0: none)
 FTP_SIZE = _p.size
 
 _s = Layout()
@@ -106,6 +107,7 @@ FTS_HEAD = _s.add(1)  #: the delay line's next slot
 FTS_PRIMED = _s.add(1)  #: 1.0 once the first sample filled the delay line
 FTS_NOISE = _s.add(1)  #: the row of the noise array the next sample adds
 FTS_OUT = _s.add(6)  #: the reading [f; n] in the sensor frame
+FTS_LP = _s.add(6)  #: the low-pass filter's state
 FTS_BUF = _s.size  #: the delay line, delay_samples + 1 samples of 6 floats
 
 # ---------------------------------------------------------------- encoders: P and S
@@ -269,7 +271,9 @@ def ft_step(P, S, noise, F, fo, no):
     """One call (control period) of the sensor on the true wrench: the force at F[fo:fo+3],
     the moment at F[no:no+3]. Every FTP_PERIOD calls (the first call included) a sample
     clip(quantise(F + bias + noise), +-range) enters the delay line and the reading
-    S[FTS_OUT:] becomes the oldest sample in it; the first sample fills the whole line."""
+    S[FTS_OUT:] becomes the oldest sample in it; the first sample fills the whole line. With
+    a low-pass (P[FTP_LP] > 0) the sum F + bias + noise passes through it before quantisation,
+    as in a sensor's own digital filter."""
     if int(S[FTS_K]) % int(P[FTP_PERIOD]) == 0:
         hd = int(S[FTS_HEAD])
         noisy = P[FTP_NOISY] != 0.0
@@ -280,6 +284,10 @@ def ft_step(P, S, noise, F, fo, no):
             x += P[FTP_BIAS + i]
             if noisy:
                 x += P[FTP_STD + i] * noise[row, i]
+            if P[FTP_LP] > 0.0:  # first order, started at the first sample
+                lp = FTS_LP + i
+                S[lp] = x if S[FTS_PRIMED] == 0.0 else S[lp] + P[FTP_LP] * (x - S[lp])
+                x = S[lp]
             rs = P[FTP_RES + i]
             if rs != 0.0:
                 x = np.rint(x / rs) * rs

@@ -73,6 +73,9 @@ class OperatorParams:
     the planar shorthand) the intent is a rigid turn of the grip about the pivot (the rows'
     displacements must then be 0), so the grip point moves on a circle (E2: the pivot is C).
     ``feedforward_force`` (N, in O): a constant force the arm adds to its impedance.
+    ``co_contraction`` (> 0, 1 = relaxed as the defaults): the person stiffens the arm by
+    co-contracting; the arm's and wrist's stiffness scale by it, their damping by its square
+    root (the damping ratio is kept).
     """
 
     hand_mass: float = 1.5
@@ -89,11 +92,13 @@ class OperatorParams:
     frame: str = "O"
     pivot: tuple[float, ...] | None = None
     feedforward_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    co_contraction: float = 1.0
     _wp: Array = field(init=False, repr=False, compare=False)
     _planar_turn: bool = field(init=False, repr=False, compare=False, default=False)
 
     def __post_init__(self) -> None:
-        for name in ("hand_mass", "hand_inertia", "grip_stiffness", "grip_torsional_stiffness"):
+        for name in ("hand_mass", "hand_inertia", "grip_stiffness", "grip_torsional_stiffness",
+                     "co_contraction"):
             object.__setattr__(self, name, val.positive(name, getattr(self, name)))
         for name in ("arm_stiffness", "arm_damping", "wrist_stiffness", "wrist_damping",
                      "grip_damping", "grip_torsional_damping"):
@@ -157,8 +162,9 @@ class OperatorParams:
     # -- derived numbers used by docs and tests
     @property
     def arm_natural_frequency(self) -> float:
-        """sqrt(K_a / m_h), rad/s: the hand on the arm alone (object released)."""
-        return math.sqrt(self.arm_stiffness / self.hand_mass)
+        """sqrt(c K_a / m_h), rad/s: the hand on the arm alone (object released), with the
+        co-contraction c."""
+        return math.sqrt(self.co_contraction * self.arm_stiffness / self.hand_mass)
 
     @property
     def arm_damping_ratio(self) -> float:
@@ -179,10 +185,13 @@ class Operator:
         self.dt = val.positive("dt", dt, "s")
         p = params
         self.P = np.zeros(K.OP_WP + K.OP_WP_SIZE * len(params._wp))
+        # co-contraction c scales the arm's and wrist's stiffness by c and their damping by
+        # sqrt(c): stiffer, same damping ratio (docs/testbed_model.md)
+        c, rc = p.co_contraction, math.sqrt(p.co_contraction)
         self.P[K.OP_MH:K.OP_DGT + 1] = (
-            p.hand_mass, p.arm_stiffness, p.arm_damping, p.hand_inertia, p.wrist_stiffness,
-            p.wrist_damping, p.grip_stiffness, p.grip_damping, p.grip_torsional_stiffness,
-            p.grip_torsional_damping)
+            p.hand_mass, c * p.arm_stiffness, rc * p.arm_damping, p.hand_inertia,
+            c * p.wrist_stiffness, rc * p.wrist_damping, p.grip_stiffness, p.grip_damping,
+            p.grip_torsional_stiffness, p.grip_torsional_damping)
         self.P[K.OP_DT] = self.dt
         self.P[K.OP_FF:K.OP_FF + 3] = p.feedforward_force
         self.S = np.zeros(K.OS_SIZE)

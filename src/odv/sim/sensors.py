@@ -55,7 +55,9 @@ class ForceTorqueSensorParams:
     ``period_steps``: sampling period in control periods (>= 1); ``delay_samples``: transport
     delay in sensor samples (>= 0); ``noise_std``/``bias``: per axis; ``resolution``: the
     quantisation step per axis (0 = no quantisation); ``range``: saturation |value| per axis
-    (``inf`` allowed = no saturation); ``seed``: for the noise generator.
+    (``inf`` allowed = no saturation); ``seed``: for the noise generator; ``lowpass_hz``: the
+    sensor's own first-order low-pass cut-off (0 = none; a Net F/T-class sensor has a
+    selectable one), discretised exactly at the sampling period.
     """
 
     period_steps: int = 1
@@ -65,6 +67,7 @@ class ForceTorqueSensorParams:
     resolution: tuple[float, ...] = MINI45_RESOLUTION
     range: tuple[float, ...] = MINI45_RANGE
     seed: int = 0
+    lowpass_hz: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "period_steps", val.integer("period_steps", self.period_steps, 1))
@@ -80,6 +83,8 @@ class ForceTorqueSensorParams:
             raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
         object.__setattr__(self, "range", tuple(float(x) for x in rng))
         object.__setattr__(self, "seed", val.integer("seed", self.seed, 0))
+        object.__setattr__(self, "lowpass_hz",
+                           val.nonnegative("lowpass_hz", self.lowpass_hz, "Hz"))
 
     @classmethod
     def ideal(cls) -> ForceTorqueSensorParams:
@@ -122,6 +127,9 @@ class ForceTorqueSensor:
         self.P[K.FTP_STD:K.FTP_STD + 6] = p.noise_std
         self.P[K.FTP_RES:K.FTP_RES + 6] = p.resolution
         self.P[K.FTP_RANGE:K.FTP_RANGE + 6] = p.range
+        T = p.period_steps * self.dt
+        self.P[K.FTP_LP] = 1.0 - math.exp(-2.0 * math.pi * p.lowpass_hz * T) \
+            if p.lowpass_hz > 0.0 else 0.0
         self.S = np.zeros(K.FTS_BUF + 6 * (p.delay_samples + 1))
         self.reset()
 
