@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
 from odv.arrays import float_array
+from odv.control import passivity as PO
 from odv.control import task_space as TS
 from odv.control.task_space import MAX_ABS_Q, MAX_ABS_QD, ControllerParams, ModelFollowingController
 from odv.errors import ParameterError
@@ -83,11 +84,13 @@ class ObjectGeometry:
 # ---------------------------------------------------------------- layout of the cycle's arrays
 # P: geometry and the rendered-direction projector; S: the signals of the last cycle.
 P_R_EB, P_P_EB_E, P_R_EG, P_P_EG_E, P_PI = 0, 9, 12, 21, 24  # PI: B B^T, 6x6 row-major
-P_SIZE = 60
+P_PO = 60  # the passivity observer's parameters (odv.control.passivity)
+P_SIZE = P_PO + PO.PO_P_SIZE
 (S_F_BA_B_HAT, S_F_A_E_O_HAT, S_F_GA_G, S_P_REF, S_R_REF, S_V_REF, S_A_REF, S_R_OB, S_R_OG,
  S_TMP) = (0, 6, 12, 18, 21, 30, 36, 42, 51, 60)
 S_BAD, S_READY = 66, 67
-S_SIZE = 68
+S_PO = 68  # the passivity observer's state
+S_SIZE = S_PO + PO.PO_S_SIZE
 
 
 @njit(cache=True, inline="always")
@@ -124,6 +127,9 @@ def cycle_step(W, O, RI, q, qd, F):
     _observe(W, O, RI, q, qd, F)
     _virtual(W, O)
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
+    if Sc[S_PO + PO.PO_S_STOP] != 0.0:  # the passivity observer's safe stop: hold
+        TS.fallback_at_last_good(Pk, Sk, RW, RI, qd, 0)
+        return
     TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, Sc, S_P_REF, S_R_REF, S_V_REF, S_A_REF, Sc,
                     S_F_A_E_O_HAT, True)
 
@@ -214,6 +220,8 @@ def _virtual(W, O):
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
     pg = P_P_EG_E
     Fg = S_F_GA_G
+    # the passivity observer at the hand port; its controller damps the VIM's input
+    PO.po_step(Pc, P_PO, Sc, S_PO, Po, So, Sv, VK.S_Y, Sc, Fg)
     # virtual model (eqs. 2-10)
     VK.vim_step(Pv, Sv, Sc, Fg)
     # E's reference: the point E fixed in G, r = p_GE_G = -R_EG^T p_EG_E
@@ -258,7 +266,8 @@ class ControlCycle:
 
     def __init__(self, robot: RobotModel, virtual: VirtualObjectParams,
                  observer: ObserverParams, controller: ControllerParams, dt: float,
-                 geometry: ObjectGeometry, rendered: str = "robot") -> None:
+                 geometry: ObjectGeometry, rendered: str = "robot",
+                 passivity: PO.PassivityParams | None = None) -> None:
         self.dt = val.positive("dt", dt, "s")
         if self.dt > 1.0:
             raise ParameterError("dt", "must be <= 1 s (a control period)", dt)
@@ -279,6 +288,9 @@ class ControlCycle:
         self.P[P_P_EB_E:P_P_EB_E + 3] = observer.p_EB_E
         self.P[P_R_EG:P_R_EG + 9] = np.asarray(geometry.R_EG).ravel()
         self.P[P_P_EG_E:P_P_EG_E + 3] = geometry.p_EG_E
+        self.passivity = passivity or PO.PassivityParams()
+        rho2 = PO.radius_of_gyration_sq(virtual.mass, np.asarray(virtual.inertia_G))
+        self.P[P_PO:P_PO + PO.PO_P_SIZE] = self.passivity.pack(rho2, self.dt)
         self.S = np.zeros(S_SIZE)
         self._n = robot.n
 
@@ -426,6 +438,17 @@ class ControlCycle:
     def qd_cmd(self) -> Array:
         """The joint velocity targets of the last cycle (rad/s; position interface)."""
         return self._qd_cmd.copy()
+
+    @property
+    def port_energy(self) -> float:
+        """The passivity observer's energy at the hand port since the reset (J; 0 when it
+        is off)."""
+        return float(self.S[S_PO + PO.PO_S_E])
+
+    @property
+    def passivity_stopped(self) -> bool:
+        """Whether the passivity observer latched its safe stop (the cycle then holds)."""
+        return bool(self.S[S_PO + PO.PO_S_STOP])
 
     @property
     def bad_samples(self) -> int:

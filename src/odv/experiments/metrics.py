@@ -142,6 +142,12 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
         "vim_singular_steps": result.vim_singular_steps,
         "verdict": verdict(result).to_dict(),
     }
+    if result.scenario.passivity.enabled:
+        out["passivity"] = {
+            "port_energy_J": result.passivity_energy,
+            "detection_time_s": result.passivity_detection_time,
+            "safe_stop_time_s": result.safe_stop_time,
+        }
     if result.final_mode != "unsupervised":
         out["supervisor"] = {
             "final_mode": result.final_mode,

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from odv.cycle import S_F_BA_B_HAT, S_P_REF, S_R_REF, ControlCycle, ObjectGeometry, cycle_step
+from odv.control.passivity import PO_S_DETECT_T
+from odv.cycle import S_F_BA_B_HAT, S_P_REF, S_PO, S_R_REF, ControlCycle, ObjectGeometry, cycle_step
 from odv.estimation import kernel as OK
 from odv.experiments.log import RunLog
 from odv.experiments.scenario import Scenario
@@ -42,7 +43,9 @@ __all__ = ["RunResult", "IdealResult", "run_scenario", "simulate_ideal", "make_p
 
 #: divergence codes of odv.sim.loop.log_period
 REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error above {} m",
-           "MuJoCo warning")
+           "MuJoCo warning", "the passivity observer's safe stop")
+#: the code of a run the passivity observer stopped (a controlled end, not a divergence)
+SAFE_STOP = 5
 #: control periods per call of the compiled loop (tens of ms: Python sees signals between)
 CHUNK = 2000
 #: wall-clock split of the last run: set-up and compiled loop (s)
@@ -80,6 +83,11 @@ class RunResult:
     #: the components of the operator's wrench at B (B's axes at the start) the loop renders:
     #: all six for an arm of six joints or more, (fy, fz, nx) for the paper's planar SCARA
     rendered: tuple[str, ...] = ("fx", "fy", "fz", "nx", "ny", "nz")
+    #: the passivity observer ([passivity] enabled): its energy at the end (J), when it first
+    #: saw a deficit beyond its margin and when its safe stop ended the run (s, or None)
+    passivity_energy: float = 0.0
+    passivity_detection_time: float | None = None
+    safe_stop_time: float | None = None
 
 
 @dataclass
@@ -121,7 +129,7 @@ def make_cycle(scenario: Scenario, robot: RobotModel | None = None) -> ControlCy
     obj = scenario.object
     return ControlCycle(robot, scenario.virtual_object, ob, scenario.controller,
                         scenario.run.control_dt, ObjectGeometry(obj.R_EG, obj.p_EG_E),
-                        rendered=scenario.run.rendered)
+                        rendered=scenario.run.rendered, passivity=scenario.passivity)
 
 
 @njit(cache=True)
@@ -165,14 +173,16 @@ def deliver(IP, PS, W, CO):
 def _cycle_offsets(cycle: ControlCycle) -> np.ndarray:
     """Where log_period finds the cycle's signals in its workspace W: E's reference position,
     the reference rotation, F_Ba_B_hat, the observer's filtered signals and inputs, the VIM's
-    G, (unused), the controller's torque, its joint position and velocity targets."""
+    G, the passivity observer's stop flag, the controller's torque, its joint position and
+    velocity targets."""
     O = cycle.O
     k = cycle.controller
+    from odv.control.passivity import PO_S_STOP
     from odv.control.task_space import _s_blocks, _s_targets
 
     qc, qdc, _ = _s_targets(k.n, k.r)
     return np.array([O[1] + S_P_REF, O[1] + S_R_REF, O[1] + S_F_BA_B_HAT, O[3] + OK.S_Y,
-                     O[3] + OK.S_U, O[5] + VK.S_Y, -1,
+                     O[3] + OK.S_U, O[5] + VK.S_Y, O[1] + S_PO + PO_S_STOP,
                      O[7] + _s_blocks(k.n, k.r)[0], O[7] + qc, O[7] + qdc], dtype=np.int64)
 
 
@@ -257,7 +267,9 @@ class Run:
     def finish(self, code: int) -> RunResult:
         """The result, with the divergence (code), the warnings and the counters."""
         rp, result = self.scenario.run, self.result
-        if code:
+        if code == SAFE_STOP:
+            result.safe_stop_time = self.time
+        elif code:
             result.diverged = True
             result.divergence_time = self.time
             result.divergence_reason = REASONS[code].format(
@@ -271,6 +283,9 @@ class Run:
             "singular_count": status.singular_count, "limit_count": status.limit_count,
             "bad_samples": cyc.bad_samples}
         result.vim_singular_steps = int(cyc.vim.singular_count)
+        result.passivity_energy = cyc.port_energy
+        t_detect = float(cyc.S[S_PO + PO_S_DETECT_T])
+        result.passivity_detection_time = t_detect if t_detect > 0.0 else None
         return result
 
 

@@ -2,8 +2,8 @@
 
 Every block's parameters are a section of the file (``[robot]``, ``[object]``,
 ``[virtual_object]``, ``[observer]``, ``[controller]``, ``[sensor]``, ``[encoders]``,
-``[operator]``, ``[supervisor]``, ``[testbed]``, ``[servo]``); ``[run]`` holds the rates, the
-duration and the initial configuration. Unknown keys are
+``[operator]``, ``[supervisor]``, ``[testbed]``, ``[servo]``, ``[passivity]``); ``[run]``
+holds the rates, the duration and the initial configuration. Unknown keys are
 rejected with the nearest valid key, every error names its dotted key and the file.
 """
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from odv import validation as val
 from odv.config import apply_overrides, from_mapping, load_toml
+from odv.control.passivity import PassivityParams
 from odv.control.task_space import ControllerParams
 from odv.errors import ParameterError
 from odv.estimation.observer import ObserverParams
@@ -208,6 +209,8 @@ class Scenario:
     object: ObjectParams = field(default_factory=ObjectParams)
     #: fidelity options of the simulated testbed, all off by default (odv.sim.testbed)
     testbed: TestbedParams = field(default_factory=TestbedParams)
+    #: the passivity observer and controller at the hand port, off by default
+    passivity: PassivityParams = field(default_factory=PassivityParams)
     #: off unless ``[supervisor] enabled = true``: the paper's runs are unsupervised
     supervisor: SupervisorParams = field(default_factory=lambda: SupervisorParams(enabled=False))
     #: the simulated robot's own joint position servo (``[controller] interface = "position"``)

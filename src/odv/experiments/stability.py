@@ -93,7 +93,8 @@ class Verdict:
     (None if it was not). ``torque_band_ratio``, ``tracking_band_m``, ``saturation_fraction``,
     ``port_power_W``: the largest window value of each test (the criterion's thresholds
     beside them in ``criterion``). ``run_length_s``: simulated time; ``conclusive``: long
-    enough for the criterion."""
+    enough for the criterion. ``safe_stop_s``: when the passivity observer's safe stop ended
+    the run (a controlled end; the tests cover the run up to it)."""
 
     stable: bool
     reason: str
@@ -107,6 +108,7 @@ class Verdict:
     port_power_W: float
     run_length_s: float
     conclusive: bool
+    safe_stop_s: float | None = None
     criterion: StabilityCriterion = field(default=DEFAULT_CRITERION)
 
     def to_dict(self) -> dict[str, Any]:
@@ -157,6 +159,7 @@ def verdict(
     """The stability of a run (a RunResult, or a bare RunLog with ``tau_limit``, N m per
     joint): bounded and not oscillating, by ``criterion`` (module doc)."""
     c = criterion
+    safe_stop = None
     if isinstance(run, RunLog):
         log, diverged, why = run, False, ""
         if tau_limit is None:
@@ -165,6 +168,7 @@ def verdict(
         log, diverged = run.log, run.diverged
         why = f"{run.divergence_reason} at {run.divergence_time:.3f} s" if diverged else ""
         tau_limit = _tau_limit(run) if tau_limit is None else tau_limit
+        safe_stop = run.safe_stop_time
     limit = np.asarray(tau_limit, dtype=float).reshape(-1)
     t = log["t"]
     run_length = float(t[-1]) if t.size else 0.0
@@ -199,7 +203,7 @@ def verdict(
         oscillating=oscillating, onset_s=onset, detection_s=detection,
         torque_band_ratio=values[0], tracking_band_m=values[1], saturation_fraction=values[2],
         port_power_W=values[3],
-        run_length_s=run_length, conclusive=conclusive, criterion=c)
+        run_length_s=run_length, conclusive=conclusive, safe_stop_s=safe_stop, criterion=c)
 
 
 def _window_tests(log: RunLog, t: np.ndarray, tau: np.ndarray, limit: np.ndarray,

@@ -305,6 +305,8 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
     for i in range(warn.shape[0]):
         if warn[i] != 0:
             return 4
+    if CO[6] >= 0 and W[CO[6]] != 0.0:  # the passivity observer's safe stop
+        return 5
     return 0
 
 
