@@ -75,3 +75,15 @@ def test_the_parameters_are_checked():
         PO.PassivityParams(max_damping=0.0)
     with pytest.raises(ParameterError, match="enabled"):
         PO.PassivityParams(enabled=1)
+
+
+def test_an_episode_longer_than_stop_after_latches_the_stop():
+    P, S, Po, So, Sv, F = _arrays(E0=-0.25, v=0.5)
+    stops = []
+    for _ in range(45):  # a deficit in every period: one episode from t = 2 ms
+        S[PO.PO_S_E] = -0.25
+        PO.po_step(P, 0, S, 0, Po, So, Sv, VK.S_Y, F, 0)
+        stops.append(S[PO.PO_S_STOP])
+    # 80 ms after the episode began (at 2 ms): the 41st period, at 82 ms
+    assert stops.index(1.0) == 40
+    assert S[PO.PO_S_EPISODE_T] == pytest.approx(0.002)

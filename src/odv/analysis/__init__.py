@@ -21,11 +21,11 @@ from odv.analysis.stability_map import (
 )
 
 
-def write_one_dof_results(out_dir, params=None):
+def write_one_dof_results(out_dir, params=None, points=()):
     """Write figures, tables and the stability map under ``out_dir`` (see odv.analysis.outputs)."""
     from odv.analysis.outputs import write_one_dof_results as _write
 
-    return _write(out_dir, params)
+    return _write(out_dir, params, points)
 
 
 __all__ = [

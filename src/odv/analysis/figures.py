@@ -53,29 +53,44 @@ def bode_png(result: Result, title: str, f_hz: np.ndarray | None = None) -> byte
     return _save(plt, fig)
 
 
-def stability_map_png(smap: StabilityMap) -> bytes:
-    """One panel per implementation: stable (light) / unstable (dark) over (m_d/m, delay)."""
+#: the paper's operating points on the map: (label, m_d/m, extra delay N in samples, marker);
+#: Figs. 7 and 8 are Table I's m = 20 kg with m_d = 15 and 1 kg
+PAPER_POINTS = (("Fig. 7 (m_d = 15 kg)", 0.75, 0, "o"), ("Fig. 8 (m_d = 1 kg)", 0.05, 0, "s"))
+
+
+def stability_map_png(smap: StabilityMap, points=PAPER_POINTS) -> bytes:
+    """One panel per implementation: stable / unstable over (m_d/m, delay) in two colours of
+    cividis (readable with any colour vision and in grey), a colour bar naming them, and
+    ``points`` (label, m_d/m, extra delay N, marker) marked on every panel."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(MAP_LOOPS), sharey=True, figsize=(12, 4))
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    cmap = ListedColormap([plt.get_cmap("cividis")(0.1), plt.get_cmap("cividis")(0.9)])
+    norm = BoundaryNorm([-0.5, 0.5, 1.5], 2)
+    fig, axes = plt.subplots(1, len(MAP_LOOPS), sharey=True, figsize=(13, 4.6))
     delay_ms = (1 + smap.delays) * smap.dt * 1e3
+    mesh = None
     for ax, name in zip(axes, MAP_LOOPS, strict=True):
-        ax.pcolormesh(
-            delay_ms,
-            smap.ratios,
-            smap.stable[name].astype(float),
-            cmap="RdYlGn",
-            vmin=0,
-            vmax=1,
-            shading="nearest",
-        )
+        mesh = ax.pcolormesh(delay_ms, smap.ratios, smap.stable[name].astype(float),
+                             cmap=cmap, norm=norm, shading="nearest")
+        for label, ratio, n, marker in points:
+            ax.plot((1 + n) * smap.dt * 1e3, ratio, marker, color="#d62728", mfc="white",
+                    mew=1.8, ms=8, label=label, clip_on=False)
         ax.set_yscale("log")
         ax.set_xlabel("force-measurement delay (1 + N) dt [ms]")
-        ax.set_title(f"{_LABELS[name]} (green: stable)", fontsize=9)
+        ax.set_title(_LABELS[name], fontsize=9)
     axes[0].set_ylabel("m_d / m")
+    axes[0].legend(loc="lower right", fontsize=7, framealpha=0.9)
+    cbar = fig.colorbar(mesh, ax=list(axes), ticks=[0, 1], fraction=0.025, pad=0.02)
+    cbar.ax.set_yticklabels(["unstable", "stable"])
     fig.suptitle(
-        f"Renderable virtual masses (Z-width), m = {smap.mass:g} kg, dt = {smap.dt * 1e3:g} ms"
+        f"Renderable virtual masses (Z-width), 1-DOF loops of Table I (m = {smap.mass:g} kg), "
+        f"dt = {smap.dt * 1e3:g} ms"
     )
-    return _save(plt, fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    return buf.getvalue()
 
 
 def _save(plt: Any, fig: Any) -> bytes:

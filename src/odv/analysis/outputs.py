@@ -44,13 +44,15 @@ def table(result: Result) -> str:
 
 
 def write_one_dof_results(
-    out_dir: str | os.PathLike[str], params: OneDofParams | None = None
+    out_dir: str | os.PathLike[str], params: OneDofParams | None = None,
+    points: tuple = (),
 ) -> dict[str, Path]:
     """Write under ``out_dir``: fig7_md15.png, fig8_md1.png (Bode of V, V_easy, V_DOB),
     one_dof.json, one_dof.md, stability_map.png, stability_map.csv. ``params`` sets everything
     but m_d for the two figure cases (default: Table I); its own m_d is reported as "given".
-    Returns the paths written."""
-    from odv.analysis.figures import bode_png, stability_map_png
+    ``points``: more operating points (label, m_d/m, extra delay N, marker) for the map,
+    beside the paper's Figs. 7 and 8. Returns the paths written."""
+    from odv.analysis.figures import PAPER_POINTS, bode_png, stability_map_png
 
     base = OneDofParams() if params is None else params
     out = Path(out_dir)
@@ -82,7 +84,7 @@ def write_one_dof_results(
     paths["stability_map.csv"] = out / "stability_map.csv"
     write_atomic(paths["stability_map.csv"], smap.to_csv())
     paths["stability_map.png"] = out / "stability_map.png"
-    write_atomic(paths["stability_map.png"], stability_map_png(smap))
+    write_atomic(paths["stability_map.png"], stability_map_png(smap, PAPER_POINTS + points))
     record["stability_map"] = smap.summary() | {"csv": "stability_map.csv"}
     paths["one_dof.json"] = out / "one_dof.json"
     write_atomic(paths["one_dof.json"], json.dumps(record, indent=1) + "\n")

@@ -193,11 +193,12 @@ def schur_stable(coeffs: np.ndarray) -> np.ndarray:
 
 
 def stability_map(params: OneDofParams, ratios: Any = None, delays: Any = None) -> StabilityMap:
-    """Vectorised map; ``ratios`` m_d/m (default 100 values, log-spaced 0.02..2), ``delays``
+    """Vectorised map; ``ratios`` m_d/m (default 100 values, log-spaced 0.02..20, which
+    reaches E1's m_d/m = 13), ``delays``
     extra measurement delays in samples (default 0..49). V keeps the natural frequency and
     damping ratio of ``params`` at every m_d."""
     if ratios is None:
-        ratios = np.logspace(math.log10(0.02), math.log10(2.0), 100)
+        ratios = np.logspace(math.log10(0.02), math.log10(20.0), 100)
     if delays is None:
         delays = np.arange(50)
     r, d = _check_grid(ratios, delays)

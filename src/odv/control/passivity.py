@@ -18,9 +18,12 @@ necessary), the passivity controller adds damping to the virtual model, a force
 -alpha [v_G; rho^2 w_G] on its twist at G, with alpha (N s/m) chosen to dissipate the deficit
 within the period and capped at ``max_damping``; the dissipated energy is credited to E_obs
 (the standard PO/PC bookkeeping). rho is the virtual object's radius of gyration, which puts
-translation and rotation on one energy scale. If the deficit still exceeds ``stop_energy``
-(the controller is saturated: the energy comes from a loop the virtual model's damping cannot
-reach, such as a structural mode), the observer latches a safe stop: the control cycle holds
+translation and rotation on one energy scale. The controller is meant for
+short non-passive episodes; a sustained one means energy comes from a loop the virtual
+model's damping cannot settle (a structural mode, delay in the torque path). The observer
+latches a safe stop ``stop_after`` seconds into an episode (which starts when the controller
+first acts) if the controller still acted in the episode's second half, or at once when the
+deficit left after it exceeds ``stop_energy`` (it is saturated). The control cycle then holds
 with its safe output and a simulated run ends, reported.
 
 Why PO/PC and not an energy tank: the PO needs no model of the rendered object's stored
@@ -42,24 +45,27 @@ from odv import validation as val
 from odv.estimation import kernel as OK
 
 # parameters
-PO_P_ON, PO_P_MARGIN, PO_P_ALPHA_MAX, PO_P_STOP, PO_P_RHO2, PO_P_DT = range(6)
-PO_P_SIZE = 6
+PO_P_ON, PO_P_MARGIN, PO_P_ALPHA_MAX, PO_P_STOP, PO_P_RHO2, PO_P_DT, PO_P_AFTER = range(7)
+PO_P_SIZE = 7
 # state
 (PO_S_E, PO_S_T_PREV, PO_S_ALPHA, PO_S_DISSIPATED, PO_S_DETECT_T, PO_S_STOP, PO_S_TIME,
- PO_S_STARTED) = range(8)
-PO_S_SIZE = 8
+ PO_S_STARTED, PO_S_EPISODE_T, PO_S_LAST_ACT_T) = range(10)
+PO_S_SIZE = 10
 
 
 @dataclass(frozen=True)
 class PassivityParams:
     """``[passivity]``: off by default (the paper has none). ``energy_margin`` (J): the
     deficit tolerated before the controller acts; ``max_damping`` (N s/m): its cap;
-    ``stop_energy`` (J): the deficit left after it that latches a safe stop."""
+    ``stop_energy`` (J): the deficit left after it that latches a safe stop at once;
+    ``stop_after`` (s): how long an episode of the controller acting may last before the
+    safe stop."""
 
     enabled: bool = False
     energy_margin: float = 0.05
     max_damping: float = 2000.0
     stop_energy: float = 0.5
+    stop_after: float = 0.08
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -70,6 +76,7 @@ class PassivityParams:
         s(self, "energy_margin", val.nonnegative("energy_margin", self.energy_margin, "J"))
         s(self, "max_damping", val.positive("max_damping", self.max_damping, "N s/m"))
         s(self, "stop_energy", val.positive("stop_energy", self.stop_energy, "J"))
+        s(self, "stop_after", val.positive("stop_after", self.stop_after, "s"))
 
     def pack(self, rho2: float, dt: float) -> np.ndarray:
         """The kernel's parameters, with the virtual object's rho^2 (m^2) and the period."""
@@ -77,6 +84,7 @@ class PassivityParams:
         P[PO_P_ON] = float(self.enabled)
         P[PO_P_MARGIN], P[PO_P_ALPHA_MAX] = self.energy_margin, self.max_damping
         P[PO_P_STOP], P[PO_P_RHO2], P[PO_P_DT] = self.stop_energy, rho2, dt
+        P[PO_P_AFTER] = self.stop_after
         return P
 
 
@@ -118,9 +126,13 @@ def po_step(P, p, S, s, Po, So, Sv, vy, F, f):
     E = S[s + PO_S_E] + (T - S[s + PO_S_T_PREV]) - dt * pm
     S[s + PO_S_T_PREV] = T
     alpha = 0.0
+    now = S[s + PO_S_TIME]
     if E < -P[p + PO_P_MARGIN]:
         if S[s + PO_S_DETECT_T] == 0.0:
-            S[s + PO_S_DETECT_T] = S[s + PO_S_TIME]
+            S[s + PO_S_DETECT_T] = now
+        if S[s + PO_S_EPISODE_T] == 0.0:
+            S[s + PO_S_EPISODE_T] = now  # a new episode
+        S[s + PO_S_LAST_ACT_T] = now
         rho2 = P[p + PO_P_RHO2]
         v2 = 0.0
         for i in range(3):
@@ -134,6 +146,13 @@ def po_step(P, p, S, s, Po, So, Sv, vy, F, f):
             S[s + PO_S_DISSIPATED] += alpha * v2 * dt
         if E < -P[p + PO_P_STOP]:
             S[s + PO_S_STOP] = 1.0
+    # an episode ends stop_after in: a stop if the controller still acted in its second half
+    after, t0 = P[p + PO_P_AFTER], S[s + PO_S_EPISODE_T]
+    if t0 != 0.0 and now - t0 >= after - 0.5 * dt:
+        if S[s + PO_S_LAST_ACT_T] >= t0 + 0.5 * after:
+            S[s + PO_S_STOP] = 1.0
+        else:
+            S[s + PO_S_EPISODE_T] = 0.0
     S[s + PO_S_E] = E
     S[s + PO_S_ALPHA] = alpha
 
@@ -145,4 +164,5 @@ def radius_of_gyration_sq(mass: float, inertia_G: np.ndarray) -> float:
 
 
 __all__ = ["PassivityParams", "po_step", "radius_of_gyration_sq", "PO_P_SIZE", "PO_S_SIZE",
-           "PO_S_E", "PO_S_ALPHA", "PO_S_DISSIPATED", "PO_S_DETECT_T", "PO_S_STOP"]
+           "PO_S_E", "PO_S_ALPHA", "PO_S_DISSIPATED", "PO_S_DETECT_T", "PO_S_STOP",
+           "PO_S_EPISODE_T"]

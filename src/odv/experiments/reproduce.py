@@ -3,8 +3,10 @@
 1. The 1-DOF analysis (Sec. III-A): Figs. 7, 8, the sampled-time stability map.
 2. E1 and E2 (Sec. IV) with the DOB and the easy estimate, each with an ideal sensor and a
    realistic one (ATI Mini45-class noise, bias, quantisation, one sample of delay).
-3. When does the easy estimate go unstable? E1 conditions over sensor delay and the virtual
-   mass (impedance scaled with it, so natural frequencies and damping ratios stay Table III's).
+3. When does the easy estimate go unstable? E1 over sensor delay and the virtual mass, over Q
+   and controller bandwidth at several delays, and with each testbed fidelity option; the
+   passivity observer on every unstable case (odv.experiments.e1_study; each run judged by
+   odv.experiments.stability.verdict).
 4. What disturbance cancellation and handling-force compensation do (E2), with delay.
 5. The rod identified in simulation, and E2 run with the identified parameters.
 6. The method on 6- and 7-joint arms in 3-D (odv.experiments.report_3d).
@@ -86,19 +88,6 @@ def _videos() -> bool:
 
 def _say(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
-
-
-def scaled_virtual_mass(scenario: Scenario, mass: float) -> Scenario:
-    """The scenario with virtual mass ``mass``: inertia, stiffness and damping scaled by the
-    same factor, so every natural frequency and damping ratio of the impedance is kept."""
-    vo = scenario.virtual_object
-    r = mass / vo.mass
-    vo2 = dataclasses.replace(
-        vo, mass=mass, inertia_G=r * np.asarray(vo.inertia_G), K_P=r * np.asarray(vo.K_P),
-        D_P=r * np.asarray(vo.D_P), K_Theta=r * np.asarray(vo.K_Theta),
-        D_Theta=r * np.asarray(vo.D_Theta),
-    )
-    return scenario.replace(virtual_object=vo2)
 
 
 def _short(scenario: Scenario, duration: float) -> Scenario:
@@ -314,7 +303,15 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")
-    write_one_dof_results(out / "one_dof")
+    from odv.experiments.e1_study import inertia_ratios
+
+    inertia = inertia_ratios()  # E1 on the map: translation, and the coupled direction
+    write_one_dof_results(out / "one_dof", points=(
+        ("E1, translation (m_d/m = 13)", 15.0 / 1.12, 1, "^"),
+        (f"E1, coupled sway-yaw ({1 / inertia['largest']:.1f})", 1 / inertia["largest"], 1,
+         "v"),
+        (f"E1, with the hand ({1 / inertia['largest_with_hand']:.2f})",
+         1 / inertia["largest_with_hand"], 1, "D")))
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
     _say("[2/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"
@@ -337,6 +334,10 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
         cond_rows, cond_maps = e1_conditions_study(out, quick, client)
     write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
                                                          "filter_and_gains": cond_rows}))
+    from odv.experiments import e1_study
+
+    study = e1_study.run_all(quick)
+    write_atomic(out / "e1_stability.json", to_json(study))
 
     _say("[4/7] disturbance cancellation and handling-force compensation (E2)")
     feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
@@ -350,12 +351,11 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
     arms = report_3d.study(out, quick)
 
     _say("[7/7] report.md")
-    summary = {"runs": runs, "easy_instability": easy_rows, "e1_conditions": cond_rows,
-               "controller_features": feat_rows, "identification": ident, "arms_3d": arms}
+    summary = {"runs": runs, "e1_stability": study, "controller_features": feat_rows,
+               "identification": ident, "arms_3d": arms}
     write_atomic(out / "summary.json", to_json(summary))
-    write_atomic(out / "report.md", report_markdown(one_dof, runs, easy_rows, cond_rows,
-                                                    feat_rows, quick) + ident_markdown(ident)
-                 + report_3d.markdown(arms) + videos_markdown(out, clips)
+    write_atomic(out / "report.md", report_markdown(one_dof, runs, study, feat_rows, quick)
+                 + ident_markdown(ident) + report_3d.markdown(arms) + videos_markdown(out, clips)
                  + sweeps_markdown(maps + cond_maps, out))
     _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
@@ -426,29 +426,28 @@ def _loop(one_dof: dict, case: str, loop: str) -> dict:
     return one_dof["cases"][case]["continuous"]["loops"][loop]
 
 
-def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
-                    feat_rows: list, quick: bool) -> str:
+def report_markdown(one_dof: dict, runs: dict, study: dict, feat_rows: list,
+                    quick: bool) -> str:
+    from odv.experiments.e1_study import onset, paper_pattern, study_markdown
+
     e8, d8 = _loop(one_dof, "fig8_md1", "easy"), _loop(one_dof, "fig8_md1", "dob")
     e7, d7 = _loop(one_dof, "fig7_md15", "easy"), _loop(one_dof, "fig7_md15", "dob")
     e1 = runs["E1_dob_realistic"]
     e1e = runs["E1_easy_realistic"]
     e2 = runs["E2_dob_realistic"]
     dt_ms = 2.0
-
-    def onset(method: str) -> str:
-        """For each virtual mass, the smallest sensor delay at which ``method`` diverged."""
-        parts = []
-        for m_d in sorted({r["virtual_mass_kg"] for r in easy_rows}, reverse=True):
-            ds = sorted(r["delay_samples"] for r in easy_rows if r["estimator"] == method
-                        and r["virtual_mass_kg"] == m_d and r["diverged"])
-            parts.append(f"m_d = {m_d:g} kg: " + (f"from {ds[0] * dt_ms:g} ms" if ds
-                                                   else "never"))
-        return "; ".join(parts)
-
+    easy_rows, cond_rows = study["mass_and_delay"], study["filter_and_gains"]
     max_delay = max(r["delay_samples"] for r in easy_rows) * dt_ms
-    cond_div = [r for r in cond_rows if r["diverged"]]
-    e1_easy_diverged = any(r["diverged"] for r in easy_rows + cond_rows
+    cond_bad = [r for r in cond_rows if not r["stable"]]
+    e1_easy_unstable = any(not r["stable"] for r in easy_rows + cond_rows
                            if r["estimator"] == "easy" and r.get("virtual_mass_kg", 15.0) == 15.0)
+    pattern = paper_pattern(study["sensitivity"])
+    inertia = study["inertia"]
+    s8 = one_dof["cases"]["fig8_md1"]["sampled"]
+    s8e, s8d = s8["loops"]["easy"], s8["loops"]["dob"]
+    s7 = one_dof["cases"]["fig7_md15"]["sampled"]["loops"]
+    sampled = (f"sampled at {1e3 * s8['dt']:g} ms with (1 + {s8['delay_samples']}) samples of "
+               "force delay")
 
     lines = [
         "# odv reproduce: the paper's results beside odv's",
@@ -462,14 +461,19 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         "| paper (section, figure) | claim | odv | reproduced? |",
         "|---|---|---|---|",
         f"| III-A, Fig. 8 | m_d = 1 kg: easy implementation damping 0.159, unstable | "
-        f"dominant ζ = {e8['dominant_zeta']:.3f} at {e8['dominant_wn_hz']:.3f} Hz; "
-        f"{_stable(e8['stable'])} (a pole pair at {e8['least_damped_wn_hz']:.1f} Hz, ζ = "
-        f"{e8['least_damped_zeta']:.3f}) | yes |",
-        f"| III-A, Fig. 8 | DOB keeps the design (0.5 Hz, 0.7) | ζ = {d8['dominant_zeta']:.3f} "
-        f"at {d8['dominant_wn_hz']:.3f} Hz, {_stable(d8['stable'])} | yes |",
+        f"dominant ζ = {e8['dominant_zeta']:.3f} at {e8['dominant_wn_hz']:.3f} Hz; stable: "
+        f"{e8['stable']} (a pole pair at {e8['least_damped_wn_hz']:.1f} Hz, ζ = "
+        f"{e8['least_damped_zeta']:.3f}); {sampled}: stable: {s8e['stable']} | yes |",
+        f"| III-A, Fig. 8 | DOB keeps the design (0.5 Hz, 0.7) | continuous: ζ = "
+        f"{d8['dominant_zeta']:.3f} at {d8['dominant_wn_hz']:.3f} Hz, stable: {d8['stable']}; "
+        f"{sampled}: stable: {s8d['stable']}"
+        + ("" if s8d["stable"] else f" (a pole pair at {s8d['least_damped_wn_hz']:.1f} Hz, ζ = "
+           f"{s8d['least_damped_zeta']:.3f})")
+        + f" | {'yes' if s8d['stable'] else 'continuous time only: not at the 2 ms period'} |",
         f"| III-A, Fig. 7 | m_d = 15 kg: no significant difference | DOB ζ = "
         f"{d7['dominant_zeta']:.3f} at {d7['dominant_wn_hz']:.3f} Hz; easy ζ = "
-        f"{e7['dominant_zeta']:.3f} at {e7['dominant_wn_hz']:.3f} Hz, {_stable(e7['stable'])} | "
+        f"{e7['dominant_zeta']:.3f} at {e7['dominant_wn_hz']:.3f} Hz, stable: {e7['stable']}; "
+        f"sampled: DOB stable {s7['dob']['stable']}, easy stable {s7['easy']['stable']} | "
         "partly: both stable, but the easy loop renders m + m_d instead of m_d "
         "(docs/one_dof_analysis.md) |",
         f"| IV-B, Fig. 12 | E1: -f̄_Bm is not a substitute for f̂_Ba (m z̈_B matters) | "
@@ -478,11 +482,16 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
         f"{e1['estimate']['fz']['nrms_vs_filtered']:.3f} and "
         f"{e1e['estimate']['fz']['nrms_vs_filtered']:.3f}) | yes |",
         f"| IV-B | E1: the easy implementation became unstable on the real robot | "
-        f"sensor delay 0-{max_delay:g} ms, easy estimate diverged: {onset('easy')}. DOB: "
-        f"{onset('dob')}. Other Q / controller bandwidths at m_d = 15 kg: "
-        f"{len(cond_div)} of {len(cond_rows)} runs diverged | "
-        f"{'yes' if e1_easy_diverged else 'no'}: not with Table III's m_d/m = 13; only when "
-        "m_d approaches the rod's mass |",
+        f"{study['duration_s']:g} s runs, verdict = bounded and no sustained oscillation. "
+        f"Sensor delay 0-{max_delay:g} ms, easy estimate unstable: {onset(easy_rows, 'easy')}. "
+        f"DOB: {onset(easy_rows, 'dob')}. Other Q / controller bandwidths at m_d = 15 kg: "
+        f"{len(cond_bad)} of {len(cond_rows)} runs unstable. Testbed mechanisms with the "
+        f"paper's pattern (easy unstable, DOB stable): {'; '.join(pattern) or 'none'} | "
+        f"{'yes' if e1_easy_unstable or pattern else 'no'}: the rod-to-virtual inertia ratio "
+        f"in the rendered directions is at most {inertia['largest']:.2f} "
+        f"({inertia['largest_with_hand']:.2f} with the hand), below 1: a rigid, delayed "
+        "testbed cannot destabilise the easy loop; it does once m_d approaches the rod's "
+        "inertia |",
         f"| IV-B, Figs. 13-14 | E2: the operator feels a disc on a spindle | hand-path nRMS "
         f"against the ideal disc {e2.get('fidelity', {}).get('hand_path_nrms', float('nan')):.3f}"
         f", heading nRMS {e2.get('fidelity', {}).get('heading_nrms', float('nan')):.3f}; "
@@ -525,42 +534,8 @@ def report_markdown(one_dof: dict, runs: dict, easy_rows: list, cond_rows: list,
                     lines += [f"Video: [{d}/video.mp4]({d}/video.mp4) (MuJoCo's renderer; the "
                               "purple ghost is the virtual object, red the hand's force, "
                               "orange its estimate).", ""]
+    lines += [study_markdown(study)]
     lines += [
-        "## When does the easy estimate go unstable? (E1 conditions)",
-        "",
-        "Virtual mass scaled with its inertia, stiffness and damping (every natural frequency "
-        "and damping ratio as in Table III); the real rod is 1.12 kg. Sensor delay in control "
-        "periods (2 ms) on top of the model's own sampling.",
-        "",
-        "| m_d [kg] | m_d/m | delay | easy | DOB |",
-        "|---|---|---|---|---|",
-    ]
-    key = {(r["virtual_mass_kg"], r["delay_samples"], r["estimator"]): r for r in easy_rows}
-    for m_d in sorted({r["virtual_mass_kg"] for r in easy_rows}, reverse=True):
-        for delay in sorted({r["delay_samples"] for r in easy_rows}):
-            cells = []
-            for method in ESTIMATORS:
-                r = key[(m_d, delay, method)]
-                cells.append(f"diverged at {r['divergence_time_s']:.2f} s" if r["diverged"]
-                             else "stable")
-            lines.append(f"| {m_d:g} | {m_d / 1.12:.2f} | {delay} | {cells[1]} | {cells[0]} |")
-    lines += [
-        "",
-        "E1 as in Table III (m_d = 15 kg), sensor delay "
-        f"{cond_rows[0]['delay_samples'] if cond_rows else '-'} samples, other Q and "
-        "controller bandwidths:",
-        "",
-        "| Q natural frequency [Hz] | controller bandwidth [Hz] | easy | DOB |",
-        "|---|---|---|---|",
-    ]
-    ckey = {(r["q_hz"], r["bandwidth_hz"], r["estimator"]): r for r in cond_rows}
-    for q in sorted({r["q_hz"] for r in cond_rows}):
-        for b in sorted({r["bandwidth_hz"] for r in cond_rows}):
-            cells = [f"diverged at {ckey[(q, b, m)]['divergence_time_s']:.2f} s"
-                     if ckey[(q, b, m)]["diverged"] else "stable" for m in ESTIMATORS]
-            lines.append(f"| {q:g} | {b:g} | {cells[1]} | {cells[0]} |")
-    lines += [
-        "",
         "## Disturbance cancellation and handling-force compensation (E2)",
         "",
         "| features | delay | diverged | E RMS [mm] | heading RMS [mrad] | peak tau [N m] |",

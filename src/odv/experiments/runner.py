@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from odv.control.passivity import PO_S_DETECT_T
+from odv.control.passivity import PO_S_DETECT_T, PO_S_EPISODE_T
 from odv.cycle import S_F_BA_B_HAT, S_P_REF, S_PO, S_R_REF, ControlCycle, ObjectGeometry, cycle_step
 from odv.estimation import kernel as OK
 from odv.experiments.log import RunLog
@@ -83,8 +83,9 @@ class RunResult:
     #: the components of the operator's wrench at B (B's axes at the start) the loop renders:
     #: all six for an arm of six joints or more, (fy, fz, nx) for the paper's planar SCARA
     rendered: tuple[str, ...] = ("fx", "fy", "fz", "nx", "ny", "nz")
-    #: the passivity observer ([passivity] enabled): its energy at the end (J), when it first
-    #: saw a deficit beyond its margin and when its safe stop ended the run (s, or None)
+    #: the passivity observer ([passivity] enabled): its energy at the end (J), when it
+    #: detected a deficit beyond its margin (first, or the start of the episode that led to
+    #: the safe stop) and when its safe stop ended the run (s, or None)
     passivity_energy: float = 0.0
     passivity_detection_time: float | None = None
     safe_stop_time: float | None = None
@@ -284,7 +285,8 @@ class Run:
             "bad_samples": cyc.bad_samples}
         result.vim_singular_steps = int(cyc.vim.singular_count)
         result.passivity_energy = cyc.port_energy
-        t_detect = float(cyc.S[S_PO + PO_S_DETECT_T])
+        t_detect = float(cyc.S[S_PO + (PO_S_EPISODE_T if cyc.passivity_stopped
+                                        else PO_S_DETECT_T)])
         result.passivity_detection_time = t_detect if t_detect > 0.0 else None
         return result
 
