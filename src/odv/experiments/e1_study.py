@@ -11,6 +11,8 @@ oscillating) over ``DURATION`` s. The studies, each a list of rows (dicts) for r
   implementation unstable while the DOB stays stable, as the paper saw;
 * :func:`passivity_study`: every unstable case of the others again with the passivity
   observer/controller on, and the stable E1/E2 runs with it on and off (rendering fidelity);
+* :func:`fidelity_study`: what limits E1's rendering fidelity (Q, controller, sensor), and
+  the stability margin of a variant that meets the 5 % target;
 * :func:`inertia_ratios`: the rod's inertia over the virtual object's about G in the
   directions the robot renders (a generalised eigenvalue problem), alone and with the hand.
 """
@@ -206,7 +208,10 @@ def run_all(quick: bool = False) -> dict[str, Any]:
                                          MECHANISMS.items()}
     sens_rows = sensitivity_study(duration, mech)
     po_rows = passivity_study(mass_rows + cond_rows + sens_rows)
-    return {"criterion": dataclasses.asdict(DEFAULT_CRITERION), "duration_s": duration,
+    light = tuple(m for m in masses if m < 15.0)
+    fidelity = fidelity_study(delays, light, duration)
+    return {"fidelity": fidelity, "criterion": dataclasses.asdict(DEFAULT_CRITERION),
+            "duration_s": duration,
             "mass_and_delay": mass_rows, "filter_and_gains": cond_rows,
             "sensitivity": sens_rows, "passivity": po_rows,
             "passivity_fidelity": passivity_fidelity(), "inertia": inertia_ratios()}
@@ -326,7 +331,7 @@ def study_markdown(study: dict[str, Any]) -> str:
         "mechanism destabilises the loop, it destabilises both estimators (the table above)."),
         ""]
     lines += _passivity_markdown(study)
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + fidelity_markdown(study["fidelity"], study["mass_and_delay"])
 
 
 def _passivity_markdown(study: dict[str, Any]) -> list[str]:
@@ -364,3 +369,95 @@ def _passivity_markdown(study: dict[str, Any]) -> list[str]:
                      f"{100 * change:+.2f} % | "
                      f"{'no' if on['po_detection_s'] is None else 'yes'} |")
     return lines + [""]
+
+
+#: E1's fidelity: what limits it (label -> overrides); the realistic sensor unless "ideal"
+FIDELITY_VARIANTS: dict[str, tuple[str, ...]] = {
+    "Table III (Q 10 Hz, ζ 1.2; controller 15 Hz)": (),
+    "ideal sensor": ("sensor.delay_samples=0", "sensor.noise_std=[0, 0, 0, 0, 0, 0]",
+                     "sensor.bias=[0, 0, 0, 0, 0, 0]", "sensor.resolution=[0, 0, 0, 0, 0, 0]",
+                     "encoders.counts_per_rev=0"),
+    "controller 30 Hz": ("controller.bandwidth_hz=30",),
+    "Q 20 Hz": (f"observer.q_omega_n={2 * np.pi * 20}",),
+    "Q 40 Hz": (f"observer.q_omega_n={2 * np.pi * 40}",),
+    "Q 10 Hz, ζ 0.7": ("observer.q_zeta=0.7",),
+}
+#: the variant proposed for E1's fidelity, whose stability margin the study checks
+FIDELITY_CANDIDATE = "Q 10 Hz, ζ 0.7"
+
+
+def _fidelity_variant(label: str, sets: tuple[str, ...], duration: float) -> dict[str, Any]:
+    from odv.experiments.metrics import compute_metrics
+
+    sc = load_scenario("E1", [*sets, f"run.duration={duration}"])
+    res = run_scenario(sc)
+    m = compute_metrics(res, simulate_ideal(sc))
+    return {"variant": label, "sets": list(sets), "stable": verdict(res).stable,
+            "hand_path_nrms": m["fidelity"]["hand_path_nrms"],
+            "hand_path_rms_mm": 1e3 * m["fidelity"]["hand_path_rms_m"],
+            "tracking_rms_mm": 1e3 * m["tracking"]["position_rms_m"],
+            "fz_nrms_raw": m["estimate"]["fz"]["nrms_raw"]}
+
+
+def fidelity_study(delays, masses, duration: float = DURATION) -> dict[str, Any]:
+    """E1's hand-path fidelity for each of FIDELITY_VARIANTS, and the mass-and-delay study
+    again with FIDELITY_CANDIDATE (its stability margin against Table III's)."""
+    from odv.experiments.reproduce import _pool_map
+
+    rows = _pool_map(_fidelity_variant, [(k, v, duration) for k, v in
+                                          FIDELITY_VARIANTS.items()])
+    extra = list(FIDELITY_VARIANTS[FIDELITY_CANDIDATE])
+    jobs = [{"study": "fidelity_margin", "virtual_mass_kg": m_d, "delay_samples": d,
+             "estimator": e, "duration": duration,
+             "sets": [f"sensor.delay_samples={d}", _method(e), *extra]}
+            for m_d in masses for d in delays for e in ESTIMATORS]
+    return {"variants": rows, "candidate": FIDELITY_CANDIDATE, "margin": run_jobs(jobs)}
+
+
+def fidelity_markdown(fid: dict[str, Any], baseline: list[dict[str, Any]]) -> str:
+    """The report's section on E1's fidelity: what limits it, and the candidate's margin."""
+    rows = fid["variants"]
+    lines = [
+        "## E1's rendering fidelity: what limits it", "",
+        "The operator's hand path on the robot against the same operator on the ideal "
+        "virtual object (hand-path nRMS; target 5 %: a person notices about 10 % in mass), "
+        "E1 with one change at a time:", "",
+        "| variant | hand-path nRMS | hand-path RMS [mm] | E tracking RMS [mm] | f_z nRMS | "
+        "stable |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['variant']} | {100 * r['hand_path_nrms']:.1f} % | "
+                     f"{r['hand_path_rms_mm']:.2f} | {r['tracking_rms_mm']:.3f} | "
+                     f"{r['fz_nrms_raw']:.3f} | {r['stable']} |")
+    base = rows[0]
+    best = min(rows, key=lambda r: r["hand_path_nrms"])
+    lines += ["", f"What limits E1 is the Q filter's lag, not the controller or the sensor: "
+              f"the controller's bandwidth moves E's tracking error but not the fidelity, an "
+              f"ideal sensor gains little, and a faster or less damped Q gains most (down "
+              f"to {100 * best['hand_path_nrms']:.1f} % with {best['variant']}). The metric "
+              "compares motions of about "
+              f"{base['hand_path_rms_mm'] / base['hand_path_nrms']:.0f} mm RMS excursion, so "
+              "1 % is a fraction of a millimetre.", ""]
+    cand = fid["candidate"]
+    margin = fid["margin"]
+    lines += [f"Stability margin of **{cand}** (same Q bandwidth, less lag) against Table "
+              "III's, the mass-and-delay study again: the smallest unstable delay (periods)",
+              "", "| m_d [kg] | estimator | Table III | " + cand + " |", "|---|---|---|---|"]
+    worse = False
+    for m_d in sorted({r["virtual_mass_kg"] for r in margin}, reverse=True):
+        for e in ESTIMATORS:
+            def first(rs: list[dict[str, Any]], m_d: float = m_d, e: str = e) -> float:
+                ds = [r["delay_samples"] for r in rs if r["virtual_mass_kg"] == m_d
+                      and r["estimator"] == e and not r["stable"]]
+                return min(ds) if ds else float("inf")
+            a, b = first(baseline), first(margin)
+            worse |= b < a
+            lines.append(f"| {m_d:g} | {e} | {'never' if a == float('inf') else a} | "
+                         f"{'never' if b == float('inf') else b} |")
+    c = next(r for r in rows if r["variant"] == cand)
+    lines += ["", f"**Verdict:** {cand} renders E1 at {100 * c['hand_path_nrms']:.1f} % "
+              f"(Table III: {100 * base['hand_path_nrms']:.1f} %), "
+              + ("and loses no stability margin in the study." if not worse else
+                 "but it loses stability margin in the study (above): the 5 % target and "
+                 "the margin cannot both be met by the filter alone.") + " odv keeps Table "
+              "III's Q in E1 (the paper's parameters); set `observer.q_zeta` to use it.", ""]
+    return "\n".join(lines) + "\n"
