@@ -33,6 +33,10 @@ def test_the_stiff_hinge_limit_cycle_ends_in_a_safe_stop_soon_after_detection():
     v = verdict(res)
     assert v.bounded and not v.oscillating and v.safe_stop_s == res.safe_stop_time
     assert np.isfinite(res.log.joints("tau")).all()
+    from odv.experiments.metrics import compute_metrics
+    from odv.experiments.outputs import outcome
+
+    assert outcome(res, compute_metrics(res))["status"] == "stopped"
 
 
 def _arrays(E0: float, v: float):

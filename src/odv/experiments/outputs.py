@@ -6,7 +6,7 @@ A run's outcome (metrics.json's ``outcome``, and ``odv simulate``'s exit status)
 stopped early, the state not finite, a joint too fast, E too far from its reference or a
 MuJoCo warning; ``oscillated`` (4): the stability verdict found a sustained oscillation
 (``stability.verdict.oscillating``); ``stopped`` (5): the supervisor had stopped the robot
-when the run ended.
+when the run ended, or the passivity observer's safe stop ended it.
 """
 
 from __future__ import annotations
@@ -36,6 +36,10 @@ def outcome(result: RunResult, metrics: dict) -> dict:
     elif st.get("verdict", {}).get("oscillating"):
         status = "oscillated"
         reason = str(st["verdict"].get("reason") or "sustained oscillation")
+    elif result.safe_stop_time is not None:
+        status = "stopped"
+        reason = (f"the passivity observer stopped the robot at t = {result.safe_stop_time:.3f}"
+                  " s (energy generated at the hand port)")
     elif result.final_mode in _STOPPED_MODES:
         status = "stopped"
         last = result.supervisor_events[-1] if result.supervisor_events else None
