@@ -88,6 +88,6 @@ def test_an_episode_longer_than_stop_after_latches_the_stop():
         S[PO.PO_S_E] = -0.25
         PO.po_step(P, 0, S, 0, Po, So, Sv, VK.S_Y, F, 0)
         stops.append(S[PO.PO_S_STOP])
-    # 80 ms after the episode began (at 2 ms): the 41st period, at 82 ms
-    assert stops.index(1.0) == 40
+    # stop_after (40 ms) after the episode began (at 2 ms): the 21st period, at 42 ms
+    assert stops.index(1.0) == 20
     assert S[PO.PO_S_EPISODE_T] == pytest.approx(0.002)

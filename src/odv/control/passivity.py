@@ -65,7 +65,7 @@ class PassivityParams:
     energy_margin: float = 0.05
     max_damping: float = 2000.0
     stop_energy: float = 0.5
-    stop_after: float = 0.08
+    stop_after: float = 0.04
 
     def __post_init__(self) -> None:
         s = object.__setattr__

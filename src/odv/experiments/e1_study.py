@@ -33,7 +33,8 @@ ESTIMATORS = ("dob", "easy")
 PASSIVITY = ("passivity.enabled=true",)
 #: the testbed mechanisms of the sensitivity study: label -> (parameter, levels, overrides)
 MECHANISMS: dict[str, tuple[str, tuple[float, ...], str]] = {
-    "flange compliance": ("k [N m/rad]", (2e5, 2e4, 2e3),
+    # stiffer than about 4e4 N m/rad, link 3 against the object outruns the 0.5 ms step
+    "flange compliance": ("k [N m/rad]", (2e4, 5e3, 2e3),
                           "testbed.flange_stiffness={};testbed.flange_damping=0.5"),
     "drive bandwidth": ("f_c [Hz]", (500.0, 100.0, 30.0), "testbed.actuator_bandwidth_hz={}"),
     "computation delay": ("periods", (1, 2, 5), "testbed.torque_delay_steps={}"),
