@@ -5,7 +5,7 @@ import math
 import control as ct
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from odv.analysis import OneDofParams, analyze_continuous, design_lead_lag
@@ -133,6 +133,8 @@ def test_eq12_matches_step_response_of_block_diagram():
 
 @settings(max_examples=15, deadline=None)
 @given(md=st.floats(0.5, 40.0), m=st.floats(5.0, 50.0))
+@example(md=0.625, m=30.0)  # minreal's default tolerance cancelled a pair that was not exact
+@example(md=0.5, m=24.0)
 def test_dob_always_renders_V_damping(md, m):
     r = analyze_continuous(OneDofParams(mass=m, virtual_mass=md))
     assert r["dob"].stable

@@ -379,20 +379,31 @@ def checked_minreal(
     """``ct.minreal(raw)``, verified against the interconnection ``sys``: the reduced transfer
     function must have the same frequency response, and each of its poles must be an internal
     mode (minreal may drop only pairs that really cancel, never a true pole)."""
-    red = ct.minreal(raw, verbose=False)
-    dt = 0.0 if not red.dt else float(red.dt)
+    dt = 0.0 if not raw.dt else float(raw.dt)
     top = 0.45 / dt if dt else 1e3
     w = 2 * np.pi * np.logspace(-2, math.log10(top), n_freq)
-    g_red = red(1j * w) if not dt else red(np.exp(1j * w * dt))
-    g_sys = sys(1j * w) if not dt else sys(np.exp(1j * w * dt))
-    g_red, g_sys = np.ravel(g_red), np.ravel(g_sys)
-    if not np.allclose(g_red, g_sys, rtol=1e-5, atol=1e-9 * np.max(np.abs(g_sys))):
-        raise RuntimeError(f"minreal changed the frequency response of {sys.name}")
+    g_sys = np.ravel(sys(1j * w) if not dt else sys(np.exp(1j * w * dt)))
     modes = np.linalg.eigvals(sys.A) if sys.nstates else np.zeros(0)
-    for p in ct.poles(red):
-        if modes.size == 0 or np.min(np.abs(modes - p)) > 1e-4 * max(1.0, abs(p)):
-            raise RuntimeError(f"minreal left a pole {p} that is not a mode of {sys.name}")
-    return red
+
+    def faithful(red: ct.TransferFunction) -> str:
+        g_red = np.ravel(red(1j * w) if not dt else red(np.exp(1j * w * dt)))
+        if not np.allclose(g_red, g_sys, rtol=1e-5, atol=1e-9 * np.max(np.abs(g_sys))):
+            return f"minreal changed the frequency response of {sys.name}"
+        for p in ct.poles(red):
+            if modes.size == 0 or np.min(np.abs(modes - p)) > 1e-4 * max(1.0, abs(p)):
+                return f"minreal left a pole {p} that is not a mode of {sys.name}"
+        return ""
+
+    # minreal's default tolerance can cancel a pole-zero pair that is close but not exact
+    # (m = 30 kg, m_d = 0.625 kg), and too tight a one leaves a pair that does cancel: the
+    # first tolerance whose result keeps the response and only the true modes
+    why = ""
+    for tol in (None, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-3):
+        red = ct.minreal(raw, tol=tol, verbose=False)
+        why = faithful(red)
+        if not why:
+            return red
+    raise RuntimeError(why)
 
 
 def analyze_blocks(params: OneDofParams, b: Blocks) -> Result:
