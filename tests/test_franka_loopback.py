@@ -1,5 +1,6 @@
 """End to end on loopback: franky-sim's FR3 (the libfranka protocol) with odv's object, F/T
-sensor (Net F/T RDT emulator) and operator, driven by odv's loop through pylibfranka.
+sensor (Net F/T RDT emulator) and operator, driven by odv's loop through pylibfranka: E2_3D
+on the FR3.
 
 Skipped without ``pip install 'odv[franka-sim]'`` (pylibfranka, franky-sim). One scene server
 for the module (127.x.y.z only); every test stops what it started. The per-period compute and
@@ -23,19 +24,20 @@ pytest.importorskip("pylibfranka", reason="needs pylibfranka (pip install 'odv[f
 pytest.importorskip("franky_sim", reason="needs franky-sim (pip install 'odv[franka-sim]')")
 
 from odv.driver.franka import FrankaRobot, RobotError, check_model  # noqa: E402
+from odv.driver.franky_scene import FT_OFFSET, loopback_args, loopback_scenario  # noqa: E402
 from odv.driver.loop import MODES, DriverParams, run_driver  # noqa: E402
 from odv.driver.mount import MountedSensor, SensorMount  # noqa: E402
 from odv.driver.netft import NetFTClient, NetFTConfig  # noqa: E402
 from odv.driver.sim import SimRobot, SimSensor  # noqa: E402
 from odv.experiments.runner import make_cycle  # noqa: E402
-from odv.experiments.scenario import load_scenario  # noqa: E402
 
-DURATION = 1.0  # s of the scenario: the operator's pull and the start of the return
+DURATION = 1.5  # s: the operator's first turn of the disc (E2_3D on the FR3)
+
 
 
 @pytest.fixture(scope="module")
 def scene():
-    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", "fr3_mass"],
+    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", *loopback_args()],
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         line = p.stdout.readline()
@@ -70,7 +72,7 @@ def _report(name, res):
 
 
 def test_model_check_and_rendering_agree_with_the_simulator(scene):
-    sc = load_scenario("fr3_mass", [f"run.duration={DURATION}"])
+    sc = loopback_scenario(DURATION)
     # odv's in-process run of the same scenario (the driver loop on odv's plant)
     sim = SimRobot(sc)
     ref = run_driver(sim.cycle, sim, SimSensor(sim),
@@ -93,7 +95,6 @@ def test_model_check_and_rendering_agree_with_the_simulator(scene):
     _report("franky-sim loop", res)
     assert not res.failed and res.stop_reason == "", res.stop_reason
     # the tare removed the emulated sensor's offset (the load on it is minus ^E F_m)
-    from odv.driver.franky_scene import FT_OFFSET
     np.testing.assert_allclose(res.bias, -FT_OFFSET, atol=0.3)
     fr, fs = res.figures(), ref.figures()
     print("franky-sim", fr, "\nodv", fs)
@@ -103,7 +104,7 @@ def test_model_check_and_rendering_agree_with_the_simulator(scene):
 
 
 def test_silent_sensor_and_dry_run_through_the_cli(scene):
-    base = [sys.executable, "-m", "odv", "run", "fr3_mass", "--robot", "franka",
+    base = [sys.executable, "-m", "odv", "run", *loopback_args(), "--robot", "franka",
             "--robot-host", scene["robot"], "--realtime", "ignore", "--dry-run"]
     r = subprocess.run(base + ["--ft", scene["ft"]], capture_output=True, text=True,
                        timeout=120)
@@ -121,17 +122,17 @@ def test_silent_sensor_and_dry_run_through_the_cli(scene):
 
 
 def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
-    sc = load_scenario("fr3_mass", ["run.duration=0.6"])
+    sc = loopback_scenario(1.2)
     robot, client = _connect(scene)
     killed = {}
 
     def kill(k, t):
-        if k == 250:  # mid-pull
+        if k == 750:  # mid-turn, at the operator's highest speed
             os.kill(scene["process"].pid, signal.SIGUSR1)
             killed["t"] = t
     try:
         res = run_driver(make_cycle(sc), robot, MountedSensor(client, SensorMount()),
-                         DriverParams(duration=0.6, tare_time=0.05, deadline=0.01),
+                         DriverParams(duration=1.2, tare_time=0.05, deadline=0.01),
                          sc.supervisor, on_period=kill)
     finally:
         client.close()
@@ -150,13 +151,15 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
           f"reference at rest after {T_stop * 1e3:.0f} ms, holding from {held[0]:.3f} s; "
           f"events {res.events}")
     # stale after stale_cycles periods without a sample (+ the signal's and the last
-    # datagram's way), and the stop reference at rest within 10 ms of the detection
+    # datagram's way); the stop starts in the period of the detection and its reference is
+    # at rest after T_stop (E's speed over the FR3's Cartesian deceleration limits)
     assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 3) * 0.001
-    assert held.size and 0.0 <= held[0] - t_detect <= 0.010 + 1e-9
+    assert res.mode[np.searchsorted(res.t, t_detect)] != MODES.index("normal")
+    assert held.size and 0.0 <= held[0] - t_detect <= T_stop + 0.002
     # held: E stays where the stop left it (the operator still pulls on a stiff arm)
     drift = np.linalg.norm(res.p_E[res.t >= held[0]] - res.p_E[res.t >= held[0]][0], axis=1)
     print(f"E within {drift.max() * 1e3:.2f} mm of the held pose")
-    assert drift.max() < 0.002
+    assert drift.max() < 0.003
 
 
 class _WrongVersionServer:
@@ -215,7 +218,7 @@ def test_wrong_protocol_version_is_one_line():
 
 def test_a_protocol_error_ends_the_run_cleanly(scene):
     """The robot's server dies mid-run (last: it takes the module's scene down)."""
-    sc = load_scenario("fr3_mass", ["run.duration=1.0"])
+    sc = loopback_scenario(1.0)
     robot, client = _connect(scene)
 
     def die(k, t):

@@ -144,8 +144,11 @@ def _run_franka(args, scenario, ft_config, out: Path) -> int:
         sensor = MountedSensor(client, SensorMount())
         if args.dry_run:
             return _dry_run(args, scenario, client, check)
-        res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
-                         scenario.supervisor if scenario.supervisor.enabled else None)
+        try:
+            res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
+                             scenario.supervisor if scenario.supervisor.enabled else None)
+        except RuntimeError as err:  # at the start: the robot moving, refusing control
+            return _fail(str(err))
     finally:
         client.close()
         robot.close()

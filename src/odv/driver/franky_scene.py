@@ -12,11 +12,10 @@ After every step the sensor's reading goes out as an ATI Net F/T would send it
 (odv.driver.netft.NetFTEmulator: the load on the sensor, in counts, with an offset the
 client's tare must remove).
 
-``python -m odv.driver.franky_scene SCENARIO [--silence-ft-at T]`` serves it and prints one
-JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T stream, SIGUSR2
-resumes it; it stops on
-SIGTERM, SIGINT or when its standard input closes. The scenario's robot must be odv's
-``fr3`` (the same arm).
+``python -m odv.driver.franky_scene SCENARIO [--set KEY=VALUE ...] [--silence-ft-at T]``
+serves it and prints one JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T
+stream, SIGUSR2 resumes it; it stops on SIGTERM, SIGINT or when its standard input closes.
+The scenario's robot must be odv's ``fr3`` (the same arm).
 """
 
 from __future__ import annotations
@@ -33,7 +32,30 @@ import numpy as np
 from odv.experiments.scenario import Scenario, load_scenario
 from odv.spatial import quat_from_R
 
-__all__ = ["build_scene", "FT_OFFSET", "main"]
+__all__ = ["build_scene", "FT_OFFSET", "LOOPBACK", "loopback_scenario", "main"]
+
+#: the loopback tests' scenario: E2_3D (the paper's rod rendered as a disc on a spindle,
+#: turned about C) on the FR3 franky-sim simulates, at its physics step, from Franka's ready
+#: pose, with the loopback sensor (no noise, no delay but the network's) and the supervisor's
+#: stop at the FR3's Cartesian limits (13 m/s^2, 25 rad/s^2, Franka's datasheet)
+LOOPBACK = ("E2_3D", ('robot.model="fr3"', "run.physics_dt=0.001",
+                      "run.q0=[0.0, -0.7853982, 0.0, -2.3561945, 0.0, 1.5707963, 0.7853982]",
+                      "sensor.delay_samples=0", "sensor.noise_std=[0, 0, 0, 0, 0, 0]",
+                      "supervisor.enabled=true", "supervisor.stop_accel=13.0",
+                      "supervisor.stop_angular_accel=25.0"))
+
+
+def loopback_scenario(duration: float | None = None) -> Scenario:
+    """:data:`LOOPBACK` loaded, for ``duration`` seconds (default: the scenario's)."""
+    name, sets = LOOPBACK
+    extra = [] if duration is None else [f"run.duration={duration}"]
+    return load_scenario(name, list(sets) + extra)
+
+
+def loopback_args() -> list[str]:
+    """:data:`LOOPBACK` as command-line arguments (``SCENARIO --set ...``)."""
+    name, sets = LOOPBACK
+    return [name, *[a for x in sets for a in ("--set", x)]]
 
 #: the emulated sensor's offset (N, N m): what a real sensor reads with nothing on it
 FT_OFFSET = np.array([1.5, -0.8, 2.0, 0.05, -0.03, 0.02])
@@ -166,10 +188,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m odv.driver.franky_scene",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario")
+    ap.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY=VALUE", help="override a scenario value (as odv run)")
     ap.add_argument("--silence-ft-at", type=float, default=None, metavar="T",
                     help="stop the F/T stream at simulated time T (s)")
     args = ap.parse_args(argv)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, args.overrides)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -100,7 +100,8 @@ class DriverParams:
     """The loop's own settings (SI units).
 
     duration: how long odv renders the virtual object [s]. tare_time: the F/T readings
-    averaged for the tare, the object held still [s] (0: one reading). hold_time: E held at
+    averaged for the tare [s] (0: one reading), taken while every joint is slower than
+    still_qd [rad/s], waiting up to still_timeout [s] for that. hold_time: E held at
     its last pose after the run or a fault, before the robot takes over [s]. deadline: the
     compute budget of one period, state in to torque out [s]. max_overruns: periods over the
     deadline in a row that end the run.
@@ -111,12 +112,16 @@ class DriverParams:
     hold_time: float = 0.2
     deadline: float = 0.0008
     max_overruns: int = 5
+    still_qd: float = 0.01
+    still_timeout: float = 5.0
 
     def __post_init__(self) -> None:
         val.positive("duration", self.duration, "s")
         val.nonnegative("tare_time", self.tare_time, "s")
         val.nonnegative("hold_time", self.hold_time, "s")
         val.positive("deadline", self.deadline, "s")
+        val.positive("still_qd", self.still_qd, "rad/s")
+        val.positive("still_timeout", self.still_timeout, "s")
         if not isinstance(self.max_overruns, int) or self.max_overruns < 1:
             raise ParameterError("max_overruns", "must be an integer >= 1", self.max_overruns)
 
@@ -183,6 +188,29 @@ def static_wrench_E(cycle: ControlCycle, q: Array) -> Array:
     return np.concatenate([f_E, n_E])
 
 
+def _tare_samples(robot: Robot, sensor: Sensor, params: DriverParams):
+    """The F/T readings over ``tare_time`` with the robot still (|qd| below ``still_qd`` on
+    every joint), waiting up to ``still_timeout`` for it to be; the last (t, q, qd)."""
+    t, q, qd = robot.read_idle()
+    samples: list[Array] = []
+    t_give_up = time.perf_counter() + params.still_timeout
+    t_first = 0.0
+    while True:
+        if np.abs(qd).max() > params.still_qd:
+            samples.clear()
+            if time.perf_counter() > t_give_up:
+                raise RuntimeError(f"the robot is moving (|qd| up to {np.abs(qd).max():.3g} "
+                                   "rad/s): the tare needs the object held still")
+        elif not samples or sensor.poll():
+            if not samples:
+                t_first = time.perf_counter()
+            samples.append(sensor.wrench.copy())
+        if samples and time.perf_counter() - t_first >= params.tare_time:
+            return t, q, qd, samples
+        time.sleep(0.001)
+        t, q, qd = robot.read_idle()
+
+
 def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None, q: Array,
              F: Array) -> None:
     """Every path of a period run once before the robot is handed over (loading or compiling
@@ -219,14 +247,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     ends the run (``failed``, ``stop_reason``), and the robot is told to finish."""
     dt, n = cycle.dt, robot.n
     # ---------------------------------------------------------------- start: tare, reset
-    t, q, qd = robot.read_idle()
-    samples = [sensor.wrench.copy()]
-    t_end = time.perf_counter() + params.tare_time
-    while time.perf_counter() < t_end:
-        time.sleep(0.001)
-        if sensor.poll():
-            samples.append(sensor.wrench.copy())
-        t, q, qd = robot.read_idle()
+    t, q, qd, samples = _tare_samples(robot, sensor, params)
     F_static = static_wrench_E(cycle, q)
     bias = np.mean(samples, axis=0) - F_static
     sup = None if supervisor is None else SupervisedControlCycle(cycle, supervisor)
