@@ -158,3 +158,18 @@ def test_odv_run_unreachable_robot_is_one_line():
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("error: robot 127.0.0.254: unreachable on TCP port 1337")
     assert r.stderr.count("\n") == 1
+
+
+def test_odv_run_on_the_simulator_writes_the_logs(tmp_path):
+    r = _odv("run", "fr3_mass", "--set", "run.duration=0.2", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    import json
+
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["periods"] == 400 and s["stop_reason"] == "" and not s["failed"]  # 0.2 s + hold
+    assert s["modes"]["normal"] == 200 and s["modes"]["hold"] == 200
+    head = (tmp_path / "driver.csv").read_text().splitlines()[0].split(",")
+    assert head[:2] == ["t [s]", "q1 [rad]"] and head[-1] == "period [s]"
+    data = np.loadtxt(tmp_path / "driver.csv", delimiter=",", skiprows=1)
+    assert data.shape == (400, len(head)) and np.isfinite(data).all()
+    assert (tmp_path / "log.csv").exists()  # the simulator's own log, with its truth
