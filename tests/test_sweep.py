@@ -129,7 +129,9 @@ def cluster(tmp_path):
 
 def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster):
     client, procs = cluster
-    spec = load_spec(_spec(tmp_path, SPEC_20))
+    # points of 0.6 s simulated: long enough that A is caught running one on a quiet machine
+    # too (with 0.3 s points a fresh CI machine finished the sweep before the kill)
+    spec = load_spec(_spec(tmp_path, SPEC_20.replace("run.duration=0.3", "run.duration=0.6")))
     assert spec.n_points == 20
     worker_a = next(addr for addr, w in client.scheduler_info()["workers"].items()
                     if w["name"] == "A")
