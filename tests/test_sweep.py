@@ -129,9 +129,9 @@ def cluster(tmp_path):
 
 def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster):
     client, procs = cluster
-    # points of 0.6 s simulated: long enough that A is caught running one on a quiet machine
+    # points of 1 s simulated: long enough that A is caught running one on a quiet machine
     # too (with 0.3 s points a fresh CI machine finished the sweep before the kill)
-    spec = load_spec(_spec(tmp_path, SPEC_20.replace("run.duration=0.3", "run.duration=0.6")))
+    spec = load_spec(_spec(tmp_path, SPEC_20.replace("run.duration=0.3", "run.duration=1.0")))
     assert spec.n_points == 20
     worker_a = next(addr for addr, w in client.scheduler_info()["workers"].items()
                     if w["name"] == "A")
@@ -139,7 +139,7 @@ def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster
     seen: dict = {}
 
     def kill_a_mid_sweep() -> None:
-        """Once 3 points are in the dataset and A is running one, kill A (SIGKILL)."""
+        """Once a point is in the dataset and A is running one, kill A (SIGKILL)."""
         def ready() -> bool:
             parts = list((out / "points").glob("part-*.parquet")) if out.exists() else []
             return len(parts) >= 3 and bool(client.processing(workers=[worker_a])
