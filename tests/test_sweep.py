@@ -142,9 +142,9 @@ def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster
         """Once a point is in the dataset and A is running one, kill A (SIGKILL)."""
         def ready() -> bool:
             parts = list((out / "points").glob("part-*.parquet")) if out.exists() else []
-            return len(parts) >= 3 and bool(client.processing(workers=[worker_a])
+            return len(parts) >= 1 and bool(client.processing(workers=[worker_a])
                                             .get(worker_a))
-        _wait_for(ready, 120, "three points done and A busy")
+        _wait_for(ready, 120, "a point done and A busy")
         seen["rows_at_kill"] = len(list((out / "points").glob("part-*.parquet")))
         seen["running_on_a"] = list(client.processing(workers=[worker_a])[worker_a])
         os.killpg(procs[1].pid, signal.SIGKILL)
