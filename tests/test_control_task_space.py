@@ -9,7 +9,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from odv.control.task_space import ControllerParams, ModelFollowingController
@@ -220,8 +220,10 @@ rotations = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
 
 @settings(max_examples=80)
 @given(a=rotations, b=rotations, half_turn=st.booleans())
+@example(a=[0.0, 1.0, 1e-12, 0.0], b=[0.0, 0.0, 0.0, 1.0], half_turn=False)
 def test_rotation_log_is_the_rotation_vector_of_A_Bt(a, b, half_turn):
-    """Against scipy: exp(log(A B^T)) = A B^T, including exact half turns (axis sign free)."""
+    """Against scipy: exp(log(A B^T)) = A B^T to rounding, including exact half turns and
+    rotations a hair short of one (axis sign free)."""
     from scipy.spatial.transform import Rotation
 
     from odv.control.task_space import rotation_log
@@ -234,7 +236,26 @@ def test_rotation_log_is_the_rotation_vector_of_A_Bt(a, b, half_turn):
         A = Rotation.from_quat(a).as_matrix()
     v = np.array(rotation_log(A.ravel(), 0, B.ravel(), 0))
     assert np.linalg.norm(v) <= np.pi + 1e-9
-    np.testing.assert_allclose(Rotation.from_rotvec(v).as_matrix(), A @ B.T, atol=1e-7)
+    np.testing.assert_allclose(Rotation.from_rotvec(v).as_matrix(), A @ B.T, atol=1e-12)
+
+
+@pytest.mark.parametrize("short", [1e-6, 1e-8, 1e-10, 1e-11, 1e-13])
+def test_rotation_log_keeps_its_precision_a_hair_short_of_a_half_turn(short):
+    """pi - short about random axes from random B: the angle and the axis to rounding (the
+    antisymmetric part of A B^T, sin(angle) ~ short, would lose them: 4e-5 at 1e-11)."""
+    from scipy.spatial.transform import Rotation
+
+    from odv.control.task_space import rotation_log
+
+    rng = np.random.default_rng(7)
+    for i in range(20):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        B = Rotation.random(random_state=i).as_matrix()
+        A = Rotation.from_rotvec((np.pi - short) * axis).as_matrix() @ B
+        v = np.array(rotation_log(A.ravel(), 0, B.ravel(), 0))
+        np.testing.assert_allclose(Rotation.from_rotvec(v).as_matrix(), A @ B.T, atol=1e-12)
+        assert abs(np.linalg.norm(v) - (np.pi - short)) < 1e-12
 
 
 def test_damped_least_squares_near_the_elbow_singularity():

@@ -39,6 +39,7 @@ from odv import validation as v
 from odv.arrays import float_array
 from odv.errors import ParameterError
 from odv.robot import kernel as RK
+from odv.spatial.kernel import log_of_quat, quat_of_elements
 
 Array = NDArray[np.float64]
 
@@ -292,26 +293,9 @@ def rotation_log(A, ao, B, bo):
     r20 = A[ao + 6] * B[bo] + A[ao + 7] * B[bo + 1] + A[ao + 8] * B[bo + 2]
     r12 = A[ao + 3] * B[bo + 6] + A[ao + 4] * B[bo + 7] + A[ao + 5] * B[bo + 8]
     r21 = A[ao + 6] * B[bo + 3] + A[ao + 7] * B[bo + 4] + A[ao + 8] * B[bo + 5]
-    s0, s1, s2 = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)  # sin(angle) axis
-    sn = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-    cs = 0.5 * (r00 + r11 + r22 - 1.0)
-    if sn < 1e-12:
-        if cs > 0.0:  # no rotation
-            return s0, s1, s2
-        # a half turn: R = 2 a a^T - I, the axis from the largest diagonal of (R + I) / 2
-        d0, d1, d2 = 0.5 * (r00 + 1.0), 0.5 * (r11 + 1.0), 0.5 * (r22 + 1.0)
-        if d0 >= d1 and d0 >= d2:
-            a0 = math.sqrt(max(d0, 0.0))
-            a1, a2 = 0.25 * (r01 + r10) / a0, 0.25 * (r02 + r20) / a0
-        elif d1 >= d2:
-            a1 = math.sqrt(max(d1, 0.0))
-            a0, a2 = 0.25 * (r01 + r10) / a1, 0.25 * (r12 + r21) / a1
-        else:
-            a2 = math.sqrt(max(d2, 0.0))
-            a0, a1 = 0.25 * (r02 + r20) / a2, 0.25 * (r12 + r21) / a2
-        return math.pi * a0, math.pi * a1, math.pi * a2
-    k = math.atan2(sn, cs) / sn
-    return k * s0, k * s1, k * s2
+    # through the quaternion (Shepperd): exact to the half turn, where sin(angle) vanishes
+    w, x, y, z = quat_of_elements(r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    return log_of_quat(w, x, y, z)
 
 
 # ---------------------------------------------------------------- the control law

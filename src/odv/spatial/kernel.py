@@ -81,19 +81,22 @@ def so3_exp(w0, w1, w2, R, o):
 def quat_of(R, o):
     """The unit quaternion (w, x, y, z), w >= 0, of the rotation R[o:o+9] (Shepperd's method,
     as odv.spatial.rotation.quat_from_R)."""
-    r00, r11, r22 = R[o], R[o + 4], R[o + 8]
+    return quat_of_elements(R[o], R[o + 1], R[o + 2], R[o + 3], R[o + 4], R[o + 5], R[o + 6],
+                            R[o + 7], R[o + 8])
+
+
+@njit(cache=True, inline="always")
+def quat_of_elements(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """quat_of for a rotation given by its nine elements (row-major)."""
     tr = r00 + r11 + r22
     if tr >= r00 and tr >= r11 and tr >= r22:
-        w, x, y, z = 1.0 + tr, R[o + 7] - R[o + 5], R[o + 2] - R[o + 6], R[o + 3] - R[o + 1]
+        w, x, y, z = 1.0 + tr, r21 - r12, r02 - r20, r10 - r01
     elif r00 >= r11 and r00 >= r22:
-        w, x, y, z = (R[o + 7] - R[o + 5], 1.0 + 2.0 * r00 - tr, R[o + 1] + R[o + 3],
-                      R[o + 2] + R[o + 6])
+        w, x, y, z = r21 - r12, 1.0 + 2.0 * r00 - tr, r01 + r10, r02 + r20
     elif r11 >= r22:
-        w, x, y, z = (R[o + 2] - R[o + 6], R[o + 1] + R[o + 3], 1.0 + 2.0 * r11 - tr,
-                      R[o + 5] + R[o + 7])
+        w, x, y, z = r02 - r20, r01 + r10, 1.0 + 2.0 * r11 - tr, r12 + r21
     else:
-        w, x, y, z = (R[o + 3] - R[o + 1], R[o + 2] + R[o + 6], R[o + 5] + R[o + 7],
-                      1.0 + 2.0 * r22 - tr)
+        w, x, y, z = r10 - r01, r02 + r20, r12 + r21, 1.0 + 2.0 * r22 - tr
     s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
     if w < 0.0:
         s = -s
@@ -101,12 +104,20 @@ def quat_of(R, o):
 
 
 @njit(cache=True, inline="always")
-def so3_log(R, o):
-    """The rotation vector w, |w| in [0, pi], with exp([w x]) = R[o:o+9]."""
-    w, x, y, z = quat_of(R, o)
+def log_of_quat(w, x, y, z):
+    """The rotation vector, |v| in [0, pi], of the unit quaternion (w, x, y, z), w >= 0:
+    atan2 of the quaternion keeps full precision up to the half turn, where the matrix's
+    antisymmetric part (sin angle) does not."""
     s = math.sqrt(x * x + y * y + z * z)
     if s < 1e-12:
         k = 2.0 / w
     else:
         k = 2.0 * math.atan2(s, w) / s
     return k * x, k * y, k * z
+
+
+@njit(cache=True, inline="always")
+def so3_log(R, o):
+    """The rotation vector w, |w| in [0, pi], with exp([w x]) = R[o:o+9]."""
+    w, x, y, z = quat_of(R, o)
+    return log_of_quat(w, x, y, z)
