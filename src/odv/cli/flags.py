@@ -21,6 +21,13 @@ from __future__ import annotations
 import argparse
 
 
+def add_set_flag(p: argparse.ArgumentParser, example: str = "object.mass=2.5") -> None:
+    """``--set KEY=VALUE`` (repeatable): override a scenario key; check the items with
+    :func:`check_overrides` before loading the scenario."""
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"override a scenario key (repeatable), e.g. {example}")
+
+
 def add_limit_flag(p: argparse.ArgumentParser) -> None:
     """``--limit NAME=VALUE`` (repeatable): raise one of odv.validation.LIMITS for this
     command (``odv.cli.main`` applies them around the command)."""

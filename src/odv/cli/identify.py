@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from odv.cli.flags import add_limit_flag, check_overrides
+from odv.cli.flags import add_limit_flag, add_set_flag, check_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,8 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file or built-in name")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable), e.g. object.mass=2.5")
+    add_set_flag(p)
     p.add_argument("--out", metavar="DIR", default="identification",
                    help="output directory (default: ./identification)")
     p.add_argument("--periods", type=int, default=None,

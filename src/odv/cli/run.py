@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from odv.cli.flags import add_limit_flag, add_set_flag, check_overrides
+
 ROBOTS = ("sim", "franka")
 
 
@@ -25,8 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("scenario", help="scenario TOML file or built-in name (fr3_mass, ...)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario value (repeatable)")
+    add_set_flag(p)
     p.add_argument("--robot", choices=ROBOTS, default="sim",
                    help="sim: odv's simulator (default); franka: a Franka arm")
     p.add_argument("--robot-host", metavar="HOST", help="the robot's address (--robot franka)")
@@ -41,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="check the scenario, the robot, its model and the sensor; move nothing")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default results/<scenario>_<robot>)")
+    add_limit_flag(p)
     p.set_defaults(run=_run)
 
 
@@ -60,9 +62,7 @@ def _percentiles(x) -> dict[str, float]:
 def _run(args: argparse.Namespace) -> int:
     from odv.errors import ParameterError
 
-    for item in args.overrides:
-        if "=" not in item:
-            raise ParameterError("--set", "must look like key=value", item)
+    check_overrides(args.overrides)
     if args.robot == "franka":
         if not args.robot_host:
             raise ParameterError("--robot-host", "is needed with --robot franka", None)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from odv.cli.flags import add_limit_flag, check_overrides
+from odv.cli.flags import add_limit_flag, add_set_flag, check_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,9 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, panda_mass)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario value, e.g. --set observer.method='\"easy\"' "
-                        "or --set sensor.delay_samples=5 (repeatable)")
+    add_set_flag(p, example="sensor.delay_samples=5 or observer.method='\"easy\"'")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default results/<scenario name>)")
     p.add_argument("--no-ideal", action="store_true",

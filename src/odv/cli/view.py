@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from odv.cli.flags import add_limit_flag
+from odv.cli.flags import add_limit_flag, add_set_flag, check_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,8 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, panda_mass)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario value (repeatable)")
+    add_set_flag(p)
     p.add_argument("--seconds", type=float, default=None, metavar="S",
                    help="close after S s of simulated time (default: when the window closes)")
     p.add_argument("--drag", action="store_true",
@@ -43,7 +42,6 @@ def _view(args: argparse.Namespace) -> int:
     import os
     import time
 
-    from odv.cli.flags import check_overrides
     from odv.errors import ParameterError
     from odv.experiments.scenario import load_scenario
     from odv.outdir import check_out_dir
