@@ -110,3 +110,17 @@ def test_inertia_ratio_of_a_body_against_itself_is_one_and_E4s_is_below_one():
     assert inertia_ratio("E3_lift") == pytest.approx(0.25, rel=1e-12)
     s = np.sqrt(0.2133)
     assert inertia_ratio("E4_beam") == pytest.approx(s / (s + 0.4), rel=1e-9)
+
+
+def test_a_3d_run_gets_figures_of_all_six_components(tmp_path, capsys):
+    """`odv simulate` on a 3-D scenario: the estimate in all six components and the hand
+    against the ideal object in 3-D (not the SCARA's planar Figs. 12-14), and a summary of
+    the force and moment as vectors."""
+    from odv.cli.main import main
+
+    out = tmp_path / "e1"
+    assert main(["simulate", "E1_3D", "--set", "run.duration=0.3", "--out", str(out)]) == 0
+    assert (out / "estimate_at_B.png").stat().st_size > 1000
+    assert (out / "hand_vs_ideal.png").stat().st_size > 1000
+    assert not list(out.glob("fig1*.png"))
+    assert "moment est. nRMS" in capsys.readouterr().out

@@ -157,3 +157,18 @@ def test_the_comparison_has_a_row_per_interface():
         else:
             assert not r["stable"]
     assert rows[0]["stable"] and rows[0]["estimate_force_nrms_pct"] < 10.0
+
+
+def test_a_heavy_virtual_box_renders_through_the_position_interface_and_a_light_one_not():
+    """Admittance control's lower limit on the renderable mass (docs/position_interface.md):
+    with Q at 25 Hz, a 6 kg virtual box is rendered stably through the joint-position
+    interface, E3's 1 kg box is not (the loop through the operator's hand grows until the
+    run stops); the torque interface renders the 1 kg box."""
+    rows = {(r["scenario"], r["virtual_mass_kg"]): r
+            for m in (1.0, 6.0) for r in e5_comparison_rows(2.5, (m,), q_hz=25.0)}
+    assert rows[("E5_position", 6.0)]["stable"], rows[("E5_position", 6.0)]
+    assert rows[("E5_position", 6.0)]["hand_position_nrms_pct"] < 5.0
+    assert not rows[("E5_position", 1.0)]["stable"]
+    assert rows[("E5_position", 1.0)]["diverged_at_s"] < 1.0
+    assert rows[("E3_lift", 1.0)]["stable"]
+    assert all(r["warnings"] == 0 for r in rows.values())

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from odv.experiments import layout as L
-from odv.experiments.metrics import filtered_truth
+from odv.experiments.metrics import COMPONENTS, filtered_truth, quat_angle
 from odv.experiments.runner import IdealResult, RunResult
 
 
@@ -149,6 +149,82 @@ def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
         a.grid(alpha=0.3)
     fig.suptitle(_label(result))
     return _png(plt, fig)
+
+
+def is_planar(result: RunResult) -> bool:
+    """Whether the run renders only the planar SCARA's components (the paper's figures)."""
+    return set(result.rendered) <= set(COMPONENTS)
+
+
+def estimate_3d_png(result: RunResult) -> bytes:
+    """The estimate at B in B in all six components (a 6- or 7-joint arm in 3-D): the true
+    wrench (pale), the true wrench through the observer's Q filter (black: what an exact
+    observer would output) and the estimate (blue, beneath), with the RMS of the estimate
+    minus the filtered truth."""
+    plt = _pyplot()
+    log = result.log
+    t = log["t"]
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for ax, c in zip(axes.ravel(), ("fx", "fy", "fz", "nx", "ny", "nz"), strict=True):
+        q_true, hat = filtered_truth(result, c), log[f"F_Ba_B_hat_{c}"]
+        ax.plot(t, hat, color="tab:blue", lw=0.6, alpha=0.7, label="estimate")
+        ax.plot(t, log[f"F_Ba_B_true_{c}"], color="0.6", lw=3, alpha=0.6, label="true")
+        ax.plot(t, q_true, color="k", lw=1.2, label="true through Q")
+        unit = "N" if c[0] == "f" else "N m"
+        ax.set_title(rf"${{}}^B\hat {c[0]}_{{a{c[1]}}}$: error RMS {_rms(hat - q_true):.3f} "
+                     f"{unit}", fontsize=9)
+        ax.set_ylabel(f"[{unit}]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="best")
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(_label(result) + ": the operator's wrench at B, in B")
+    return _png(plt, fig)
+
+
+def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -> bytes:
+    """The operator's hand on rendered objects against the same operator on the ideal one:
+    H's displacement from its start along X_O, Y_O, Z_O (mm, above) and the angle H has
+    turned since the start (deg, below). ``runs``: (label, line style, trace) with a trace a
+    dict of ``t`` (s), ``p_H`` (n x 3, m) and ``turn`` (rad); ``ideal`` a trace too."""
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    p0 = ideal["p_H"][0]
+    for i, (axis, c) in enumerate(zip("XYZ", ("tab:blue", "tab:orange", "tab:green"),
+                                      strict=True)):
+        a1.plot(ideal["t"], 1e3 * (ideal["p_H"][:, i] - p0[i]), "-", color=c, lw=2.5,
+                alpha=0.35, label=f"ideal object, along {axis}_O")
+        for label, style, tr in runs:
+            a1.plot(tr["t"], 1e3 * (tr["p_H"][:, i] - p0[i]), style, color=c, lw=1.0,
+                    label=f"{label}, along {axis}_O")
+    a1.set_ylabel("H's displacement [mm]")
+    a1.legend(ncol=3, fontsize=7, loc="best")
+    a2.plot(ideal["t"], np.degrees(ideal["turn"]), "-", color="k", lw=2.5, alpha=0.3,
+            label="ideal object")
+    for (label, style, tr), c in zip(runs, ("tab:red", "tab:purple", "tab:brown"),
+                                     strict=False):
+        a2.plot(tr["t"], np.degrees(tr["turn"]), style, color=c, lw=1.0, label=label)
+    a2.set_ylabel("angle H has turned since the start [deg]")
+    a2.set_xlabel("time [s]")
+    a2.legend(fontsize=8, loc="best")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _png(plt, fig)
+
+
+def hand_traces(result: RunResult, ideal: IdealResult, every: int = 1) -> tuple[dict, dict]:
+    """The traces of :func:`hand_paths_png` of a run and of its ideal-object run (every
+    ``every``-th sample, over their common length)."""
+    log = result.log
+    n = min(log.n, ideal.t.size)
+    k = slice(0, n, every)
+    q_H = log.group("qw_H", 4)
+    run = {"t": log["t"][k], "p_H": np.column_stack([log["x_H"], log["y_H"], log["z_H"]])[k],
+           "turn": quat_angle(q_H, q_H[0])[k]}
+    ide = {"t": ideal.t[k], "p_H": ideal.p_OH[k],
+           "turn": quat_angle(ideal.q_OH[:n], ideal.q_OH[0])[::every]}
+    return run, ide
 
 
 def animation_gif(result: RunResult, fps: int = 12, max_seconds: float | None = None) -> bytes:

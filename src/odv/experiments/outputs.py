@@ -100,7 +100,14 @@ def write_run(
     write_atomic(out / "scenario.toml", scenario_toml(result.scenario))
     write_atomic(out / "log.csv", result.log.to_csv())
     write_atomic(out / "metrics.json", to_json(metrics))
-    if figures and result.log.n > 1:
+    if figures and result.log.n > 1 and not F.is_planar(result):  # a 6- or 7-joint arm
+        write_atomic(out / "estimate_at_B.png", F.estimate_3d_png(result))
+        if ideal is not None:
+            run, ide = F.hand_traces(result, ideal)
+            write_atomic(out / "hand_vs_ideal.png", F.hand_paths_png(
+                f"{result.scenario.name}: the operator's hand on the rendered object and on "
+                "the ideal one", [(result.scenario.observer.method.upper(), "-", run)], ide))
+    elif figures and result.log.n > 1:
         write_atomic(out / "fig12_estimate_along_ZB.png", F.fig12_png(result))
         write_atomic(out / "fig13_estimate_at_H.png", F.fig13_png(result))
         write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
@@ -116,19 +123,37 @@ def write_run(
 
 
 def metrics_table(rows: list[tuple[str, dict]]) -> str:
-    """A markdown table of the main figures of merit, one row per labelled run."""
-    head = ("| run | diverged | est. nRMS f_z raw | f_z vs Q-filtered truth | f_y raw | n_x raw "
-            "| E track RMS [mm] | heading RMS [mrad] | hand-path nRMS vs ideal | peak tau [N m] |")
-    lines = [head, "|" + "---|" * 10]
-    for label, m in rows:
-        e, tr, st = m["estimate"], m["tracking"], m["stability"]
+    """A markdown table of the main figures of merit, one row per labelled run: for the
+    planar SCARA the paper's components, for runs that render all six (a 6- or 7-joint arm)
+    the estimate's force and moment as vectors and the hand's orientation against the ideal
+    object's."""
+    nan = float("nan")
+    planar = not (rows and all("fx" in m["estimate"] for _, m in rows))
+
+    def cells(m: dict) -> list[str]:
+        e, en, tr = m["estimate"], m["estimate_norm"], m["tracking"]
         fid = m.get("fidelity", {})
+        if planar:
+            return [f"{e['fz']['nrms_raw']:.3f}", f"{e['fz']['nrms_vs_filtered']:.3f}",
+                    f"{e['fy']['nrms_raw']:.3f}", f"{e['nx']['nrms_raw']:.3f}",
+                    f"{tr['position_rms_m'] * 1e3:.3f}", f"{tr['heading_rms_rad'] * 1e3:.2f}",
+                    f"{fid.get('hand_path_nrms', nan):.3f}"]
+        return [f"{en['force']['nrms_vs_filtered']:.3f}",
+                f"{en['torque']['nrms_vs_filtered']:.3f}", f"{tr['position_rms_m'] * 1e3:.3f}",
+                f"{tr.get('orientation_rms_rad', nan) * 1e3:.2f}",
+                f"{fid.get('hand_path_nrms', nan):.3f}",
+                f"{fid.get('orientation_rms_rad', nan) * 1e3:.2f}"]
+
+    heads = (["est. nRMS f_z raw", "f_z vs Q-filtered truth", "f_y raw", "n_x raw",
+              "E track RMS [mm]", "heading RMS [mrad]", "hand-path nRMS vs ideal"] if planar
+             else ["force est. nRMS vs Q-filtered truth", "moment est. nRMS",
+                   "E track RMS [mm]", "E orientation RMS [mrad]", "hand-path nRMS vs ideal",
+                   "hand orientation RMS vs ideal [mrad]"])
+    heads = ["run", "diverged", *heads, "peak tau [N m]"]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for label, m in rows:
+        st = m["stability"]
         div = f"yes ({st['divergence_time_s']:.2f} s)" if st["diverged"] else "no"
-        lines.append(
-            f"| {label} | {div} | {e['fz']['nrms_raw']:.3f} | {e['fz']['nrms_vs_filtered']:.3f} "
-            f"| {e['fy']['nrms_raw']:.3f} | {e['nx']['nrms_raw']:.3f} "
-            f"| {tr['position_rms_m'] * 1e3:.3f} | {tr['heading_rms_rad'] * 1e3:.2f} "
-            f"| {fid.get('hand_path_nrms', float('nan')):.3f} "
-            f"| {', '.join(f'{x:.1f}' for x in m['torque']['peak_abs_Nm'])} |"
-        )
+        peak = ", ".join(f"{x:.1f}" for x in m["torque"]["peak_abs_Nm"])
+        lines.append("| " + " | ".join([label, div, *cells(m), peak]) + " |")
     return "\n".join(lines)

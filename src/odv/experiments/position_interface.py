@@ -4,32 +4,42 @@ by differential inverse kinematics, the robot's own joint servo) and by the torq
 (E3_lift). docs/position_interface.md explains the difference.
 
 :func:`e5_comparison_rows` runs both scenarios with the same operator (for the scenarios' 1 kg
-virtual box, or other masses) and returns one row per run (dicts; the keys carry the units);
-:func:`e5_markdown` the rows as a markdown table.
+virtual box, or other masses, with the scenarios' observer bandwidth or another) and returns
+one row per run (dicts; the keys carry the units); :func:`e5_markdown` the rows as a markdown
+table. ``E5_SWEEP_MASSES`` and ``E5_SWEEP`` are the mass sweep of the report: the smallest
+virtual box each interface renders stably.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+
+import numpy as np
 
 from odv.experiments.metrics import compute_metrics
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
-__all__ = ["E5_SCENARIOS", "E5_MASSES", "E5_COLUMNS", "box_overrides", "e5_comparison_rows",
-           "e5_markdown"]
+__all__ = ["E5_SCENARIOS", "E5_MASSES", "E5_SWEEP_MASSES", "E5_SWEEP", "E5_COLUMNS",
+           "box_overrides", "e5_comparison_rows", "e5_markdown"]
 
 #: the torque-controlled rendering and the position-controlled one of the same object
 E5_SCENARIOS = ("E3_lift", "E5_position")
 #: the virtual boxes (kg) of the comparison: the scenarios' own 1 kg box
 E5_MASSES = (1.0,)
+#: the mass sweep (kg) and its conditions: (Q bandwidth, position servo's bandwidth, the
+#: scenarios), in Hz, None: the scenarios' own (Table III's 10 Hz Q, the 20 Hz servo)
+E5_SWEEP_MASSES = (1.0, 2.0, 3.0, 4.0, 6.0)
+E5_SWEEP = ((None, None, E5_SCENARIOS), (25.0, None, E5_SCENARIOS),
+            (25.0, 40.0, ("E5_position",)))
 #: (key, column header) of the rows, in table order
 E5_COLUMNS = (
     ("scenario", "scenario"),
     ("interface", "interface"),
     ("virtual_mass_kg", "virtual box (kg)"),
+    ("q_hz", "Q (Hz)"),
+    ("servo_hz", "joint servo (Hz)"),
     ("estimate_force_nrms_pct", "estimate force nRMS vs Q-filtered truth (%)"),
     ("estimate_moment_nrms_pct", "estimate moment nRMS vs Q-filtered truth (%)"),
     ("hand_position_nrms_pct", "hand position vs ideal object (% of excursion)"),
@@ -59,26 +69,34 @@ def box_overrides(mass: float) -> list[str]:
 
 
 def e5_comparison_rows(duration: float | None = None, masses: tuple[float, ...] = E5_MASSES,
-                       progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Run E3_lift and E5_position (``duration`` s, default the scenarios' own) for each
-    virtual box of ``masses`` (kg; 1 is the scenarios' own) and return one row each: the
+                       q_hz: float | None = None, servo_hz: float | None = None,
+                       scenarios: tuple[str, ...] = E5_SCENARIOS) -> list[dict]:
+    """Run E3_lift and E5_position (``scenarios``; ``duration`` s, default the scenarios'
+    own) for each virtual box of ``masses`` (kg; 1 is the scenarios' own), with the
+    observer's Q at ``q_hz`` and the position servo's bandwidth at ``servo_hz`` (Hz; only
+    E5_position has one; default the scenarios' own), on every core, and return one row
+    each: the
     estimate's error against the Q-filtered true wrench (force and moment as vectors, %),
     the rendering fidelity (the operator's hand against the same operator on the ideal
     virtual object: position in % of its excursion and in mm, orientation in mrad), E's
     tracking error (mm), the peak torque over its limit, when the run was stopped (nan: it
     ran to the end), the stability verdict and the MuJoCo warnings."""
-    rows = []
+    from odv.experiments.reproduce import _pool_map
+
+    jobs = []
     for mass in masses:
-        for name in E5_SCENARIOS:
-            if progress is not None:
-                progress(f"{name}, {mass:g} kg")
+        for name in scenarios:
             ov = box_overrides(mass) + ([f"run.duration={duration}"] if duration else [])
-            sc = load_scenario(name, ov)
-            rows.append(_row(sc, mass))
-    return rows
+            if q_hz is not None:
+                ov.append(f"observer.q_omega_n={2.0 * math.pi * q_hz}")
+            if servo_hz is not None:
+                ov.append(f"servo.bandwidth_hz={servo_hz}")
+            jobs.append((name, ov, mass))
+    return _pool_map(_row, jobs)
 
 
-def _row(sc, mass: float) -> dict:
+def _row(name: str, overrides: list[str], mass: float) -> dict:
+    sc = load_scenario(name, overrides)
     res = run_scenario(sc)
     m = compute_metrics(res, simulate_ideal(sc))
     v = verdict(res)
@@ -90,6 +108,8 @@ def _row(sc, mass: float) -> dict:
         "scenario": sc.name,
         "interface": sc.controller.interface,
         "virtual_mass_kg": mass,
+        "q_hz": float(np.ravel(sc.observer.q_omega_n)[0]) / (2.0 * math.pi),
+        "servo_hz": sc.servo.bandwidth_hz if sc.controller.interface == "position" else None,
         "estimate_force_nrms_pct": _pct(est["force"]["nrms_vs_filtered"]),
         "estimate_moment_nrms_pct": _pct(est["torque"]["nrms_vs_filtered"]),
         "hand_position_nrms_pct": _pct(fid["hand_path_nrms"]),
@@ -120,6 +140,8 @@ def _verdict_text(res, v) -> str:
 def e5_markdown(rows: list[dict]) -> str:
     """The rows as a markdown table (numbers to 3 significant figures)."""
     def cell(x: object) -> str:
+        if x is None:
+            return "-"
         if isinstance(x, bool):
             return "yes" if x else "no"
         if isinstance(x, float):

@@ -3,8 +3,10 @@
 For each 3-D scenario (E1_3D, E2_3D, E3_lift, E4_beam) the closed loop runs with the DOB and
 with the easy estimate (realistic sensor), and with the DOB and a bias-free sensor (to separate
 what the sensor's residual bias contributes to the estimate's error). More cases show what
-limits E1_3D's fidelity (Q at 30 Hz) and the design choices of E4: the paper's 15 Hz
-controller bandwidth, and the paper's ZYZ orientation law pushed through its singular set.
+limits E1_3D's fidelity (Table III's Q against the 25 Hz chosen by the study of
+odv.experiments.bandwidth_study, which runs here too) and the design choices of E4: the
+paper's 15 Hz controller bandwidth, and the paper's ZYZ law pushed through its singular set.
+E3_lift against E5_position sweeps the virtual box's mass through both interfaces.
 Every run is written as ``arms_3d/<label>/`` (log.csv, metrics.json), each scenario's figure
 as ``arms_3d/<scenario>.png``, the table rows as ``arms_3d.json``; :func:`markdown` is the
 report's section.
@@ -12,32 +14,37 @@ report's section.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 
 from odv.config import write_atomic
-from odv.experiments.metrics import quat_angle
+from odv.experiments.figures import hand_traces
 from odv.experiments.outputs import to_json, write_run
+from odv.experiments.position_interface import box_overrides
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
 SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam")
+DAMPED_WRIST = 0.1  #: N m s/rad: the operator's wrist damping of a case (twice the default)
 NO_BIAS = ["sensor.bias=[0, 0, 0, 0, 0, 0]"]
 #: (label, scenario, estimator, overrides, what the case shows)
 CASES = (
     *[(f"{s}_{m}", s, m, [], "") for s in SCENARIOS for m in ("dob", "easy")],
     *[(f"{s}_dob_nobias", s, "dob", NO_BIAS, "bias-free sensor") for s in SCENARIOS],
-    ("E1_3D_dob_Q30Hz", "E1_3D", "dob", ["observer.q_omega_n=188.49555921538757"],
-     "Q at 30 Hz"),
+    ("E1_3D_dob_Q10Hz", "E1_3D", "dob", ["observer.q_omega_n=62.83185307179586"],
+     "Table III's Q (10 Hz)"),
     ("E4_beam_dob_15Hz", "E4_beam", "dob", ["controller.bandwidth_hz=15"],
      "the paper's 15 Hz bandwidth"),
     ("E4_beam_easy_15Hz", "E4_beam", "easy", ["controller.bandwidth_hz=15"],
      "the paper's 15 Hz bandwidth"),
     ("E4_beam_dob_zyz", "E4_beam", "dob", ['virtual_object.orientation_law="euler_zyz"'],
      "the paper's ZYZ law"),
+    ("E3_lift_dob_4kg", "E3_lift", "dob", box_overrides(4.0), "a 4 kg virtual box"),
+    ("E3_lift_dob_4kg_wrist", "E3_lift", "dob",
+     [*box_overrides(4.0), f"operator.wrist_damping={DAMPED_WRIST}"],
+     f"a 4 kg virtual box, wrist damping {DAMPED_WRIST} N m s/rad"),
 )
 _TRACE_EVERY = 10  #: every 10th logged sample goes back for the figures
 
@@ -53,12 +60,8 @@ def _case(label: str, name: str, method: str, overrides: list[str], duration: fl
     ideal, ideal_vim = _ideal(sc)
     m = write_run(out / label, res, ideal, figures=False)
     v = verdict(res)
-    L, k = res.log, slice(None, None, _TRACE_EVERY)
-    n = min(L.n, ideal.t.size)
-    p_H = np.column_stack([L["x_H"], L["y_H"], L["z_H"]])[:n]
-    trace = {"t": L["t"][:n][k], "p_H": p_H[k], "p_ideal": ideal.p_OH[:n][k],
-             "turn": quat_angle(L.group("qw_H", 4)[:n], L.group("qw_H", 4)[0])[k],
-             "turn_ideal": quat_angle(ideal.q_OH[:n], ideal.q_OH[0])[k]}
+    run, ide = hand_traces(res, ideal, _TRACE_EVERY)
+    trace = {"run": run, "ideal": ide}
     fid, est = m.get("fidelity", {}), m["estimate_norm"]
     row = {
         "label": label, "scenario": name, "robot": sc.robot.model, "estimator": method,
@@ -110,6 +113,27 @@ def inertia_ratio(name: str) -> float:
     return float(scipy.linalg.eigh(virtual, real, eigvals_only=True)[0])
 
 
+def yaw_lag_damping(name: str, overrides: list[str] | None = None
+                    ) -> tuple[float, float, float]:
+    """The damping (N m s/rad) the Q filter's lag takes from the virtual object's yaw about
+    Z_O on the operator's wrist, against the damping the wrist has. A free virtual inertia
+    I_v driven by the lagged estimate Q(s) n renders I_v s / Q(s) = I_v s (1 + 2 zeta s /
+    omega_n + ...): at the mode's frequency Omega (the wrist and the grip's torsion in
+    series on the hand's and the virtual inertia) a damping of -2 zeta I_v Omega^2 /
+    omega_n. Returns (that damping's size, the wrist's damping, the mode's frequency in
+    Hz)."""
+    sc = load_scenario(name, overrides or [])
+    op, ob, vo = sc.operator, sc.observer, sc.virtual_object
+    c = op.co_contraction
+    k = c * op.wrist_stiffness * op.grip_torsional_stiffness / (
+        c * op.wrist_stiffness + op.grip_torsional_stiffness)
+    i_v = float(np.asarray(vo.inertia_G, dtype=float).reshape(-1)[-1])  # about Z_G = Z_O
+    omega2 = k / (op.hand_inertia + i_v)
+    wn, zeta = float(np.ravel(ob.q_omega_n)[-1]), float(np.ravel(ob.q_zeta)[-1])
+    return (2.0 * zeta * i_v * omega2 / wn, float(np.sqrt(c) * op.wrist_damping),
+            float(np.sqrt(omega2) / (2.0 * np.pi)))
+
+
 def _ideal(sc):
     """The ideal-object run, and how many of its virtual model's steps met the ZYZ law's
     singular set."""
@@ -132,8 +156,15 @@ def _ideal(sc):
 
 def study(out: Path, quick: bool = False) -> dict:
     """Every case (in worker processes), the figures and arms_3d.json: the rows of the cases
-    (``cases``) and of E3 against E5 through the position interface (``position_interface``)."""
-    from odv.experiments.position_interface import e5_comparison_rows
+    (``cases``), of E3 against E5 through the position interface (``position_interface``),
+    of the observer-bandwidth study on E1_3D (``q_study``) and of the virtual box's mass
+    through both interfaces (``mass_sweep``). ``quick``: 3 s runs, smaller grids."""
+    from odv.experiments import bandwidth_study
+    from odv.experiments.position_interface import (
+        E5_SWEEP,
+        E5_SWEEP_MASSES,
+        e5_comparison_rows,
+    )
     from odv.experiments.reproduce import _pool_map
 
     d = out / "arms_3d"
@@ -145,50 +176,24 @@ def study(out: Path, quick: bool = False) -> dict:
         write_atomic(d / f"{s}.png", figure_png(s, by_label[f"{s}_dob"]["trace"],
                                                 by_label[f"{s}_easy"]["trace"]))
     found = {"cases": [r["row"] for r in results],
-             "position_interface": e5_comparison_rows(3.0 if quick else None)}
+             "position_interface": e5_comparison_rows(duration),
+             "q_study": bandwidth_study.study(
+                 "E1_3D", (10.0, 25.0) if quick else bandwidth_study.Q_HZ,
+                 duration=duration),
+             "mass_sweep": [r for q, servo, names in E5_SWEEP for r in e5_comparison_rows(
+                 duration, (1.0, 4.0) if quick else E5_SWEEP_MASSES, q, servo, names)]}
     write_atomic(out / "arms_3d.json", to_json(found))
     return found
 
 
 def figure_png(name: str, dob: dict, easy: dict) -> bytes:
     """The operator's hand on the rendered object (DOB, easy) against the same operator on
-    the ideal virtual object: H's displacement from its start along X_O, Y_O, Z_O (mm), and
-    the angle H has turned since the start (deg)."""
-    import matplotlib
+    the ideal virtual object (odv.experiments.figures.hand_paths_png)."""
+    from odv.experiments.figures import hand_paths_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
-    a1, a2 = axes
-    colours = ("tab:blue", "tab:orange", "tab:green")
-    t = dob["t"]
-    for i, (axis, c) in enumerate(zip("XYZ", colours, strict=True)):
-        p0 = dob["p_ideal"][0, i]
-        a1.plot(t, 1e3 * (dob["p_ideal"][:, i] - p0), "-", color=c, lw=2.5, alpha=0.35,
-                label=f"ideal object, along {axis}_O")
-        a1.plot(t, 1e3 * (dob["p_H"][:, i] - p0), "-", color=c, lw=1.0,
-                label=f"DOB, along {axis}_O")
-        a1.plot(easy["t"], 1e3 * (easy["p_H"][:, i] - p0), ":", color=c, lw=1.0,
-                label=f"easy, along {axis}_O")
-    a1.set_ylabel("H's displacement [mm]")
-    a1.legend(ncol=3, fontsize=7, loc="best")
-    a1.grid(alpha=0.3)
-    a2.plot(t, np.degrees(dob["turn_ideal"]), "-", color="k", lw=2.5, alpha=0.3,
-            label="ideal object")
-    a2.plot(t, np.degrees(dob["turn"]), "-", color="tab:red", lw=1.0, label="DOB")
-    a2.plot(easy["t"], np.degrees(easy["turn"]), ":", color="tab:purple", lw=1.0,
-            label="easy")
-    a2.set_ylabel("angle H has turned since the start [deg]")
-    a2.set_xlabel("time [s]")
-    a2.legend(fontsize=8, loc="best")
-    a2.grid(alpha=0.3)
-    fig.suptitle(f"{name}: the operator's hand on the rendered object and on the ideal one")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return hand_paths_png(f"{name}: the operator's hand on the rendered object and on the "
+                          "ideal one", [("DOB", "-", dob["run"]), ("easy", ":", easy["run"])],
+                          dob["ideal"])
 
 
 def _pct(x) -> str:
@@ -197,6 +202,7 @@ def _pct(x) -> str:
 
 def markdown(found: dict) -> str:
     """The report's section on the 6- and 7-joint arms (from :func:`study`)."""
+    from odv.experiments import bandwidth_study
     from odv.experiments.position_interface import e5_markdown
 
     rows = found["cases"]
@@ -246,12 +252,42 @@ def markdown(found: dict) -> str:
         e5_markdown(e5),
         "",
         "Admittance control renders a virtual mass only above a lower limit set by the stiff "
-        "inner loop, the operator's stiffness and the delays (Keemink et al. 2018): E3's "
+        "inner loop, the operator's hand and the loop's lags (Keemink et al. 2018): E3's "
         "1 kg box is below it here, and the loop through the operator's hand grows until the "
-        "run stops. The torque interface renders it.",
+        "run stops. The torque interface renders it. The virtual box's mass (its inertia "
+        "scaled with it, the operator's feedforward carrying its weight) through both "
+        "interfaces, at the scenarios' Q (Table III's 10 Hz) and at 25 Hz:",
         "",
+        e5_markdown(found["mass_sweep"]),
+        "",
+        *_sweep_findings(found["mass_sweep"]),
+        "### The observer's bandwidth on the 7-joint arm (E1_3D)",
+        "",
+        "Table III's Q is the paper's choice for its SCARA; on another robot the observer's "
+        "bandwidth is a design choice. E1_3D (DOB, realistic sensor) for each Q bandwidth, "
+        "nominal and in the margin cases (stable, with the hand path against the ideal "
+        "object's in brackets); the estimate's nRMS is the nominal run's:",
+        "",
+        bandwidth_study.markdown(found["q_study"]),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _sweep_findings(rows: list[dict]) -> list[str]:
+    """The virtual boxes each interface renders stably, at each condition of the sweep."""
+    def condition(r: dict) -> tuple:
+        return r["q_hz"], r["interface"], r["servo_hz"] if r["interface"] == "position" else 0
+
+    out = []
+    for q, iface, servo in dict.fromkeys(condition(r) for r in rows):
+        at = sorted((r for r in rows if condition(r) == (q, iface, servo)),
+                    key=lambda r: r["virtual_mass_kg"])
+        ok = ", ".join(f"{r['virtual_mass_kg']:g}" for r in at if r["stable"]) or "none"
+        tried = ", ".join(f"{r['virtual_mass_kg']:g}" for r in at)
+        how = "torque interface" if iface == "torque" else \
+            f"position interface with a {servo:g} Hz joint servo"
+        out.append(f"- Q at {q:.0f} Hz, {how}: stable with {ok} of {tried} kg.")
+    return [*out, ""]
 
 
 def _findings(by: dict) -> list[str]:
@@ -278,9 +314,9 @@ def _findings(by: dict) -> list[str]:
         f"{f('E2_3D_dob', 'hand_path_nrms')} (E2_3D), {f('E3_lift_dob', 'hand_path_nrms')} "
         f"(E3_lift), {f('E4_beam_dob', 'hand_path_nrms')} (E4_beam) and "
         f"{f('E1_3D_dob', 'hand_path_nrms')} (E1_3D) of its excursion off the ideal object's "
-        "(target 5 %). E1_3D misses it as E1 does on the SCARA, and the Q filter's lag is "
-        "what limits it: with Q at 30 Hz instead of Table III's 10 Hz the hand path is "
-        f"{f('E1_3D_dob_Q30Hz', 'hand_path_nrms')} of its excursion.")
+        "(target 5 %). E1_3D's Q runs at 25 Hz, chosen by the study below; with Table III's "
+        f"10 Hz (the paper's choice for its SCARA) it is {f('E1_3D_dob_Q10Hz', 'hand_path_nrms')}"
+        ": the Q filter's lag is what limits it.")
     out.append(
         f"- *DOB and easy.* The easy estimate ignores the object's inertia: its force error is "
         f"{f('E1_3D_easy', 'force_nrms_vs_filtered')} in E1_3D, "
@@ -297,6 +333,21 @@ def _findings(by: dict) -> list[str]:
         f"the virtual object has {inertia_ratio('E4_beam'):.2f} times the real one's inertia "
         "(the least generalised eigenvalue of the two spatial inertias about G), where the "
         "sampled DOB loop has little margin. E4 runs at 10 Hz.")
+    b1, d, _ = yaw_lag_damping("E3_lift")
+    b4, _, f4 = yaw_lag_damping("E3_lift", box_overrides(4.0))
+    b4q, _, _ = yaw_lag_damping("E3_lift", [*box_overrides(4.0), "observer.q_omega_n=157.08"])
+    w4, w4d = by["E3_lift_dob_4kg"], by["E3_lift_dob_4kg_wrist"]
+    out.append(
+        "- *E3 with a 4 kg virtual box* (the real box's own mass and inertia): "
+        f"{'stable' if w4['stable'] else w4['verdict']}. The box turns about the vertical on "
+        f"the operator's wrist (3 N m/rad through the grip), a mode at {f4:.1f} Hz damped by "
+        f"the wrist alone ({d:.2f} N m s/rad). The Q filter's lag takes about "
+        f"{b4:.3f} N m s/rad of damping from a free virtual inertia of 0.015 kg m^2 there "
+        f"(2 zeta I_v Omega^2 / omega_n; {b1:.3f} for the 1 kg box, {b4q:.3f} with Q at "
+        "25 Hz): more than the wrist has, so the turn grows. With the wrist's damping at "
+        f"{DAMPED_WRIST} N m s/rad: {'stable' if w4d['stable'] else w4d['verdict']}; with Q "
+        "at 25 Hz see the sweep below. Nothing in the code is wrong: a virtual object equal "
+        "to the real one removes the model's error, not the filter's lag.")
     z = by["E4_beam_dob_zyz"]
     out.append(
         f"- *E4 with the paper's ZYZ law.* The ideal virtual beam's law met its singular set in "
