@@ -59,6 +59,8 @@ def run_point(name: str, q_hz: float, case: str, sets: tuple[str, ...], fidelity
             "hand_path_rms_mm": 1e3 * m["fidelity"]["hand_path_rms_m"],
             "force_nrms_vs_filtered": est["force"]["nrms_vs_filtered"],
             "moment_nrms_vs_filtered": est["torque"]["nrms_vs_filtered"],
+            "force_rms_truth_N": est["force"]["rms_truth"],
+            "moment_rms_truth_Nm": est["torque"]["rms_truth"],
             "torque_band_ratio": v.torque_band_ratio,
             "tracking_band_m": v.tracking_band_m}
 
@@ -97,8 +99,10 @@ def markdown(rows: list[dict[str, Any]], name: str = "E1_3D") -> str:
             cells.append(f"yes ({100 * r['hand_path_nrms']:.1f} %)" if r["stable"]
                          else f"no: {r['verdict']}")
         lines.append(f"| {q:g} | {100 * n['hand_path_nrms']:.1f} % | "
-                     f"{100 * n['force_nrms_vs_filtered']:.1f} % | "
-                     f"{100 * n['moment_nrms_vs_filtered']:.1f} % | " + " | ".join(cells) + " |")
+                     f"{100 * n['force_nrms_vs_filtered']:.1f} % (of "
+                     f"{n['force_rms_truth_N']:.1f} N) | "
+                     f"{100 * n['moment_nrms_vs_filtered']:.1f} % (of "
+                     f"{n['moment_rms_truth_Nm']:.2f} N m) | " + " | ".join(cells) + " |")
     q = choose(rows)
     held = ", ".join(c for c in cases if c != "nominal"
                      and any(r["fidelity_case"] for r in rows if r["case"] == c))

@@ -28,11 +28,12 @@ __all__ = ["E5_SCENARIOS", "E5_MASSES", "E5_SWEEP_MASSES", "E5_SWEEP", "E5_COLUM
 E5_SCENARIOS = ("E3_lift", "E5_position")
 #: the virtual boxes (kg) of the comparison: the scenarios' own 1 kg box
 E5_MASSES = (1.0,)
-#: the mass sweep (kg) and its conditions: (Q bandwidth, position servo's bandwidth, the
-#: scenarios), in Hz, None: the scenarios' own (Table III's 10 Hz Q, the 20 Hz servo)
+#: the mass sweep (kg) and its conditions: (Q bandwidth in Hz, position servo's bandwidth in
+#: Hz, the scenarios, the control period in s), None: the scenarios' own (Table III's 10 Hz
+#: Q, the 20 Hz servo, 1 ms); 2 ms is a UR's servo interface's period (500 Hz)
 E5_SWEEP_MASSES = (1.0, 2.0, 3.0, 4.0, 6.0)
-E5_SWEEP = ((None, None, E5_SCENARIOS), (25.0, None, E5_SCENARIOS),
-            (25.0, 40.0, ("E5_position",)))
+E5_SWEEP = ((None, None, E5_SCENARIOS, None), (25.0, None, E5_SCENARIOS, None),
+            (25.0, 40.0, ("E5_position",), None), (25.0, None, ("E5_position",), 0.002))
 #: (key, column header) of the rows, in table order
 E5_COLUMNS = (
     ("scenario", "scenario"),
@@ -40,6 +41,7 @@ E5_COLUMNS = (
     ("virtual_mass_kg", "virtual box (kg)"),
     ("q_hz", "Q (Hz)"),
     ("servo_hz", "joint servo (Hz)"),
+    ("period_ms", "control period (ms)"),
     ("estimate_force_nrms_pct", "estimate force nRMS vs Q-filtered truth (%)"),
     ("estimate_moment_nrms_pct", "estimate moment nRMS vs Q-filtered truth (%)"),
     ("hand_position_nrms_pct", "hand position vs ideal object (% of excursion)"),
@@ -70,12 +72,13 @@ def box_overrides(mass: float) -> list[str]:
 
 def e5_comparison_rows(duration: float | None = None, masses: tuple[float, ...] = E5_MASSES,
                        q_hz: float | None = None, servo_hz: float | None = None,
-                       scenarios: tuple[str, ...] = E5_SCENARIOS) -> list[dict]:
+                       scenarios: tuple[str, ...] = E5_SCENARIOS,
+                       control_dt: float | None = None) -> list[dict]:
     """Run E3_lift and E5_position (``scenarios``; ``duration`` s, default the scenarios'
     own) for each virtual box of ``masses`` (kg; 1 is the scenarios' own), with the
     observer's Q at ``q_hz`` and the position servo's bandwidth at ``servo_hz`` (Hz; only
-    E5_position has one; default the scenarios' own), on every core, and return one row
-    each: the
+    E5_position has one) and the control period ``control_dt`` (s; default the scenarios'
+    own), on every core, and return one row each: the
     estimate's error against the Q-filtered true wrench (force and moment as vectors, %),
     the rendering fidelity (the operator's hand against the same operator on the ideal
     virtual object: position in % of its excursion and in mm, orientation in mrad), E's
@@ -91,6 +94,8 @@ def e5_comparison_rows(duration: float | None = None, masses: tuple[float, ...] 
                 ov.append(f"observer.q_omega_n={2.0 * math.pi * q_hz}")
             if servo_hz is not None:
                 ov.append(f"servo.bandwidth_hz={servo_hz}")
+            if control_dt is not None:
+                ov.append(f"run.control_dt={control_dt}")
             jobs.append((name, ov, mass))
     return _pool_map(_row, jobs)
 
@@ -110,6 +115,7 @@ def _row(name: str, overrides: list[str], mass: float) -> dict:
         "virtual_mass_kg": mass,
         "q_hz": float(np.ravel(sc.observer.q_omega_n)[0]) / (2.0 * math.pi),
         "servo_hz": sc.servo.bandwidth_hz if sc.controller.interface == "position" else None,
+        "period_ms": 1e3 * sc.run.control_dt,
         "estimate_force_nrms_pct": _pct(est["force"]["nrms_vs_filtered"]),
         "estimate_moment_nrms_pct": _pct(est["torque"]["nrms_vs_filtered"]),
         "hand_position_nrms_pct": _pct(fid["hand_path_nrms"]),

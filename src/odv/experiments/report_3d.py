@@ -27,6 +27,8 @@ from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
 SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam")
+#: the scenarios of the observer-bandwidth study (odv.experiments.bandwidth_study)
+BANDWIDTH_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift")
 DAMPED_WRIST = 0.1  #: N m s/rad: the operator's wrist damping of a case (twice the default)
 NO_BIAS = ["sensor.bias=[0, 0, 0, 0, 0, 0]"]
 #: (label, scenario, estimator, overrides, what the case shows)
@@ -157,7 +159,7 @@ def _ideal(sc):
 def study(out: Path, quick: bool = False) -> dict:
     """Every case (in worker processes), the figures and arms_3d.json: the rows of the cases
     (``cases``), of E3 against E5 through the position interface (``position_interface``),
-    of the observer-bandwidth study on E1_3D (``q_study``) and of the virtual box's mass
+    of the observer-bandwidth study (``q_study``: rows by scenario) and of the virtual box's mass
     through both interfaces (``mass_sweep``). ``quick``: 3 s runs, smaller grids."""
     from odv.experiments import bandwidth_study
     from odv.experiments.position_interface import (
@@ -177,11 +179,11 @@ def study(out: Path, quick: bool = False) -> dict:
                                                 by_label[f"{s}_easy"]["trace"]))
     found = {"cases": [r["row"] for r in results],
              "position_interface": e5_comparison_rows(duration),
-             "q_study": bandwidth_study.study(
-                 "E1_3D", (10.0, 25.0) if quick else bandwidth_study.Q_HZ,
-                 duration=duration),
-             "mass_sweep": [r for q, servo, names in E5_SWEEP for r in e5_comparison_rows(
-                 duration, (1.0, 4.0) if quick else E5_SWEEP_MASSES, q, servo, names)]}
+             "q_study": {n: bandwidth_study.study(n, (10.0, 25.0) if quick
+                                                  else bandwidth_study.Q_HZ, duration=duration)
+                         for n in (BANDWIDTH_SCENARIOS[:1] if quick else BANDWIDTH_SCENARIOS)},
+             "mass_sweep": [r for q, servo, names, dt in E5_SWEEP for r in e5_comparison_rows(
+                 duration, (1.0, 4.0) if quick else E5_SWEEP_MASSES, q, servo, names, dt)]}
     write_atomic(out / "arms_3d.json", to_json(found))
     return found
 
@@ -256,19 +258,26 @@ def markdown(found: dict) -> str:
         "1 kg box is below it here, and the loop through the operator's hand grows until the "
         "run stops. The torque interface renders it. The virtual box's mass (its inertia "
         "scaled with it, the operator's feedforward carrying its weight) through both "
-        "interfaces, at the scenarios' Q (Table III's 10 Hz) and at 25 Hz:",
+        "interfaces, at the scenarios' Q (Table III's 10 Hz) and at 25 Hz, and through the "
+        "position interface also with a 40 Hz joint servo and with a 2 ms control period "
+        "(a UR's 500 Hz servo interface):",
         "",
         e5_markdown(found["mass_sweep"]),
         "",
         *_sweep_findings(found["mass_sweep"]),
-        "### The observer's bandwidth on the 7-joint arm (E1_3D)",
+        "### The observer's bandwidth on the arms",
         "",
         "Table III's Q is the paper's choice for its SCARA; on another robot the observer's "
-        "bandwidth is a design choice. E1_3D (DOB, realistic sensor) for each Q bandwidth, "
-        "nominal and in the margin cases (stable, with the hand path against the ideal "
-        "object's in brackets); the estimate's nRMS is the nominal run's:",
+        "bandwidth is a design choice, made by the criterion below each table. Each scenario "
+        "(DOB, realistic sensor) for each Q bandwidth, nominal and in the margin cases "
+        "(stable, with the hand path against the ideal object's in brackets); the estimate's "
+        "nRMS is the nominal run's. E1_3D runs at the bandwidth its study chooses; E2_3D's "
+        "study keeps Table III's; E3_lift (and E5_position, its box) keep Table III's too, "
+        "as no bandwidth meets the criterion there: with 5 samples of sensor delay the DOB "
+        "loop of a virtual box a quarter of the real one diverges at every Q.",
         "",
-        bandwidth_study.markdown(found["q_study"]),
+        *[f"**{n}**\n\n" + bandwidth_study.markdown(rows, n)
+          for n, rows in found["q_study"].items()],
     ]
     return "\n".join(lines) + "\n"
 
@@ -276,17 +285,18 @@ def markdown(found: dict) -> str:
 def _sweep_findings(rows: list[dict]) -> list[str]:
     """The virtual boxes each interface renders stably, at each condition of the sweep."""
     def condition(r: dict) -> tuple:
-        return r["q_hz"], r["interface"], r["servo_hz"] if r["interface"] == "position" else 0
+        return r["q_hz"], r["interface"], r["servo_hz"], r["period_ms"]
 
     out = []
-    for q, iface, servo in dict.fromkeys(condition(r) for r in rows):
-        at = sorted((r for r in rows if condition(r) == (q, iface, servo)),
-                    key=lambda r: r["virtual_mass_kg"])
+    for c in dict.fromkeys(condition(r) for r in rows):
+        q, iface, servo, period = c
+        at = sorted((r for r in rows if condition(r) == c), key=lambda r: r["virtual_mass_kg"])
         ok = ", ".join(f"{r['virtual_mass_kg']:g}" for r in at if r["stable"]) or "none"
         tried = ", ".join(f"{r['virtual_mass_kg']:g}" for r in at)
         how = "torque interface" if iface == "torque" else \
             f"position interface with a {servo:g} Hz joint servo"
-        out.append(f"- Q at {q:.0f} Hz, {how}: stable with {ok} of {tried} kg.")
+        out.append(f"- Q at {q:.0f} Hz, {how}, {period:g} ms period: stable with {ok} of "
+                   f"{tried} kg.")
     return [*out, ""]
 
 
