@@ -108,21 +108,31 @@ def test_mount_moves_the_sensor_wrench_to_E_and_flips_its_sign():
         SensorMount(R_ES=2 * np.eye(3))
 
 
-def test_driver_loop_on_the_simulator_matches_the_compiled_run():
+@pytest.mark.parametrize("name, sets", [
+    ("fr3_mass", ["run.duration=1.0"]),
+    # a free 1 kg virtual box (no spring): the sensor's bias, which the loop's tare removes
+    # and the compiled run keeps, would push it away at bias / m; the run diverges at 0.305 s
+    # in both loops (docs/position_interface.md)
+    ("E5_position", ["run.duration=0.25", "sensor.bias=[0, 0, 0, 0, 0, 0]"])])
+def test_driver_loop_on_the_simulator_matches_the_compiled_run(name, sets):
     """odv run's default (the driver loop on the MuJoCo plant) renders what odv simulate's
     compiled loop renders: the same plant, cycle and supervisor; the loop starts from the
-    encoders' reading and the tared sensor instead of the true state."""
+    encoders' reading and the tared sensor instead of the true state. E5_position: the
+    position interface, the simulated robot's own joint servo following the loop's targets."""
     from odv.driver.loop import DriverParams, run_driver
     from odv.driver.sim import SimRobot, SimSensor
     from odv.experiments.runner import run_scenario
     from odv.experiments.scenario import load_scenario
 
-    sc = load_scenario("fr3_mass", ["run.duration=1.0", "supervisor.enabled=false"])
+    sc = load_scenario(name, [*sets, "supervisor.enabled=false"])
     ref = run_scenario(sc)
     robot = SimRobot(sc)
     res = run_driver(robot.cycle, robot, SimSensor(robot),
-                     DriverParams(duration=1.0, tare_time=0.0, hold_time=0.0, deadline=1e9))
-    assert res.n == 1000 and not res.stop_reason
+                     DriverParams(duration=sc.run.duration, tare_time=0.0, hold_time=0.0,
+                                  deadline=1e9))
+    assert res.n == sc.run.n_steps and not res.stop_reason
+    if name == "E5_position":  # targets went out, the servo made the torques
+        assert np.abs(res.q_cmd - res.q).max() > 0 and not res.tau.any()
     a, b = ref.log, robot.run.log
     p_ref = np.column_stack([a["x_E"], a["y_E"], a["z_E"]])
     p_drv = np.column_stack([b["x_E"], b["y_E"], b["z_E"]])[: len(p_ref)]
@@ -144,9 +154,12 @@ def _odv(*args):
     (["--robot", "franka", "--robot-host", "127.0.0.1"], "error: --ft: is needed"),
     (["--robot-host", "127.0.0.1"], "error: --robot-host: only with --robot franka"),
     (["--robot", "franka", "--robot-host", "h", "--ft", "udp://x"], "error: ft: must be netft"),
+    (["--robot", "franka", "--robot-host", "127.0.0.1", "--ft", "netft://127.0.0.1"],
+     'error: --robot franka: drives the arm in torque mode; E5_position sets '
+     'controller.interface = "position"'),
 ])
 def test_odv_run_refuses_bad_flags_in_one_line(args, message):
-    r = _odv("run", "fr3_mass", *args)
+    r = _odv("run", "E5_position" if "position" in message else "fr3_mass", *args)
     assert r.returncode == 2 and r.stderr.startswith(message) and r.stderr.count("\n") == 1
     assert "Traceback" not in r.stderr
 

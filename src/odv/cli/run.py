@@ -84,6 +84,10 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_out_dir(Path("results") / f"{scenario.name}_{args.robot}" if args.out is None
                         else args.out)
+    if args.robot == "franka" and scenario.controller.interface == "position":
+        raise ParameterError("--robot franka", "drives the arm in torque mode; "
+                             f'{args.scenario} sets controller.interface = "position" '
+                             "(--robot sim runs it on odv's simulated joint servo)")
     if args.robot == "sim":
         return _run_sim(args, scenario, out)
     return _run_franka(args, scenario, ft_config, out)
@@ -207,16 +211,20 @@ def _write_into(out: Path, scenario, res, robot: str, extra: dict, files: dict) 
         write_atomic(out / name, text)
     write_atomic(out / "scenario.toml", scenario_toml(scenario))
     n = res.q.shape[1]
+    position = scenario.controller.interface == "position"
     cols = (["t [s]"] + [f"q{i} [rad]" for i in range(1, n + 1)]
+            + [f"qd{i} [rad/s]" for i in range(1, n + 1)]
             + [f"tau{i} [N m]" for i in range(1, n + 1)]
+            + ([f"q_cmd{i} [rad]" for i in range(1, n + 1)] if position else [])
             + [f"F_m_E_{c} [{u}]" for c, u in zip(("fx", "fy", "fz", "nx", "ny", "nz"),
                                                  ("N",) * 3 + ("N m",) * 3, strict=True)]
             + [f"F_Ba_B_hat_{c} [{u}]" for c, u in zip(("fx", "fy", "fz", "nx", "ny", "nz"),
                                                       ("N",) * 3 + ("N m",) * 3, strict=True)]
             + ["x_E [m]", "y_E [m]", "z_E [m]", "x_E_ref [m]", "y_E_ref [m]", "z_E_ref [m]",
                "mode [-]", "ft_seq [-]", "compute [s]", "period [s]"])
-    data = np.column_stack([res.t, res.q, res.tau, res.F_m_E, res.F_Ba_B_hat, res.p_E,
-                            res.p_E_ref, res.mode, res.ft_seq, res.compute, res.period])
+    data = np.column_stack([res.t, res.q, res.qd, res.tau] + ([res.q_cmd] if position else [])
+                           + [res.F_m_E, res.F_Ba_B_hat, res.p_E, res.p_E_ref, res.mode,
+                              res.ft_seq, res.compute, res.period])
     np.savetxt(out / "driver.csv", data, delimiter=",", header=",".join(cols), comments="",
                fmt="%.9g")
     summary = {

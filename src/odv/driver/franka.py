@@ -74,6 +74,10 @@ class FrankaRobot:
     """
 
     n = 7
+    #: torque control only: the arm's own joint position interface (libfranka's motion
+    #: generators and its internal joint impedance) is not the servo odv's position interface
+    #: is designed and checked against (docs/franka.md)
+    interfaces: tuple[str, ...] = ("torque",)
 
     def __init__(self, host: str, realtime: bool = True) -> None:
         plf = _plf()
@@ -142,6 +146,9 @@ class FrankaRobot:
         except Exception as err:
             self._ctl = None
             raise RobotError(f"robot {self.host}: {_one_line(err)}") from None
+
+    def write_targets(self, q_cmd: np.ndarray, qd_cmd: np.ndarray) -> None:
+        raise RobotError("the Franka adapter drives torques only")
 
     def finish(self) -> None:
         """Tell the robot the motion is finished (it then holds its position itself)."""

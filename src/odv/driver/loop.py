@@ -6,7 +6,7 @@ Each period::
     sensor.poll()           -> ^E F_m, its sample counter
     supervised cycle        -> tau               (odv.safety.SupervisedControlCycle on
                                                   odv.cycle.ControlCycle)
-    robot.write(tau)
+    robot.write(tau)        (or robot.write_targets(q_cmd, qd_cmd): the position interface)
     log row, deadline check
 
 Start: the robot is read while it holds itself still (before torque control), the F/T
@@ -50,9 +50,12 @@ MODES = ("normal", "stopping", "holding", "latched", "hold", "unsupervised")
 
 
 class Robot(Protocol):
-    """A torque-controlled arm, as the loop sees it (joint order of odv's robot model)."""
+    """An arm, as the loop sees it (joint order of odv's robot model). ``interfaces``: what
+    it takes, "torque" (:meth:`write`) and/or "position" (:meth:`write_targets`: targets
+    for its own joint position servo)."""
 
     n: int
+    interfaces: tuple[str, ...]
 
     def read_idle(self) -> tuple[float, Array, Array]:
         """(t, q, qd) while the robot holds itself (before :meth:`start`)."""
@@ -68,6 +71,10 @@ class Robot(Protocol):
 
     def write(self, tau: Array) -> None:
         """The joint torques of this period (N m), odv's convention (gravity included)."""
+        ...
+
+    def write_targets(self, q_cmd: Array, qd_cmd: Array) -> None:
+        """The joint position (rad) and velocity (rad/s) targets of this period."""
         ...
 
     def finish(self) -> None:
@@ -132,8 +139,10 @@ class DriverResult:
 
     ``t``, ``compute`` (s: state in to torque out), ``period`` (s: wall time between two
     states, the round trip on a real robot), ``mode`` (index into MODES), ``ft_seq`` per
-    period; ``stop_reason`` ("" when the run ended as planned), ``bias`` (the tare removed
-    from the sensor, N and N m), ``overruns`` (periods over the deadline), ``failed`` (the
+    period; ``q``, ``qd`` the joints as read, ``tau`` the torque written, ``q_cmd`` the
+    position targets written (zeros with the torque interface); ``stop_reason`` ("" when
+    the run ended as planned), ``bias`` (the tare removed from the sensor, N and N m),
+    ``overruns`` (periods over the deadline), ``failed`` (the
     robot or its link raised: ``stop_reason`` says what), ``events`` (the supervisor's).
     """
 
@@ -148,6 +157,8 @@ class DriverResult:
     F_Ba_B_hat: Array
     tau: Array
     q: Array
+    qd: Array
+    q_cmd: Array
     n: int = 0
     stop_reason: str = ""
     bias: Array = dataclasses.field(default_factory=lambda: np.zeros(6))
@@ -159,7 +170,7 @@ class DriverResult:
         """The arrays cut to the periods run."""
         k = self.n
         for f in ("t", "compute", "period", "mode", "ft_seq", "p_E", "p_E_ref", "F_m_E",
-                  "F_Ba_B_hat", "tau", "q"):
+                  "F_Ba_B_hat", "tau", "q", "qd", "q_cmd"):
             setattr(self, f, getattr(self, f)[:k])
         return self
 
@@ -235,7 +246,7 @@ def _alloc(steps: int, n: int) -> DriverResult:
     z = np.zeros
     return DriverResult(z(steps), z(steps), z(steps), z(steps, np.int8), z(steps, np.int64),
                         z((steps, 3)), z((steps, 3)), z((steps, 6)), z((steps, 6)),
-                        z((steps, n)), z((steps, n)))
+                        z((steps, n)), z((steps, n)), z((steps, n)), z((steps, n)))
 
 
 def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: DriverParams,
@@ -246,6 +257,11 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     keep it cheap). An exception of the robot at the start propagates; during the run it
     ends the run (``failed``, ``stop_reason``), and the robot is told to finish."""
     dt, n = cycle.dt, robot.n
+    interface = cycle.interface
+    if interface not in robot.interfaces:
+        raise ValueError(f"the scenario's controller sends {interface} commands; this robot "
+                         f"takes {' or '.join(robot.interfaces)} commands")
+    position = interface == "position"
     # ---------------------------------------------------------------- start: tare, reset
     t, q, qd, samples = _tare_samples(robot, sensor, params)
     F_static = static_wrench_E(cycle, q)
@@ -308,7 +324,10 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
                 tau = cycle.step(q, qd, F)
                 mode = unsup_mode
             try:
-                robot.write(tau)
+                if position:
+                    robot.write_targets(cycle.q_cmd, cycle.qd_cmd)
+                else:
+                    robot.write(tau)
             except Exception as err:
                 res.stop_reason, res.failed = str(err), True
                 break
@@ -316,7 +335,9 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             res.t[k], res.compute[k], res.period[k] = t, t1 - t0, t0 - t_prev
             t_prev = t0
             res.mode[k], res.ft_seq[k] = mode, sensor.seq
-            res.q[k], res.tau[k], res.F_m_E[k] = q, tau, F
+            res.q[k], res.qd[k], res.tau[k], res.F_m_E[k] = q, qd, tau, F
+            if position:
+                res.q_cmd[k] = cycle.q_cmd
             res.p_E_ref[k] = p_ref if mode != hold_mode else X_hold[0:3]
             res.F_Ba_B_hat[k] = F_hat
             code = robot.log(k)

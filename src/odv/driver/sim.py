@@ -2,7 +2,9 @@
 
 :class:`SimRobot` is the scenario's closed-loop testbed (odv.experiments.runner.prepare: the
 MuJoCo plant, the operator's hand, the F/T sensor and the encoders, compiled): ``read`` runs
-one control period of the plant with the last torque written and returns the encoders;
+one control period of the plant with the last torque written (or, for a scenario with the
+position interface, with the robot's own joint servo following the last targets written:
+odv.sim.servo, as ``odv simulate`` runs it) and returns the encoders;
 ``log`` writes the simulator's log row (the truth beside every estimate, as ``odv
 simulate``). :class:`SimSensor` is its F/T sensor, at E with odv's sign, a new sample every
 sensor period. The loop around them is odv.driver.loop, the same as on a real robot.
@@ -21,11 +23,14 @@ __all__ = ["SimRobot", "SimSensor"]
 class SimRobot:
     """The scenario's plant, one control period per :meth:`read`."""
 
+    interfaces: tuple[str, ...] = ("torque", "position")
+
     def __init__(self, scenario: Scenario) -> None:
         self.run: Run = prepare(scenario)
         self.n = self.run.n
         self.cycle = self.run.cycle  # the loop resets it; the log reads its workspace
         self._tau = self.run.se("tau")
+        self._q_cmd, self._qd_cmd = self.run.se("q_cmd"), self.run.se("qd_cmd")
         self._k = 0
 
     def read_idle(self):
@@ -42,6 +47,10 @@ class SimRobot:
 
     def write(self, tau: np.ndarray) -> None:
         self._tau[:] = tau
+
+    def write_targets(self, q_cmd: np.ndarray, qd_cmd: np.ndarray) -> None:
+        self._q_cmd[:] = q_cmd
+        self._qd_cmd[:] = qd_cmd
 
     def finish(self) -> None:
         pass
