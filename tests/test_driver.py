@@ -144,6 +144,78 @@ def test_driver_loop_on_the_simulator_matches_the_compiled_run(name, sets):
     assert all(v == 0 for v in robot.run.plant.warnings().values())
 
 
+def test_fr3_stop_profile_keeps_the_datasheet_joint_limits():
+    """The joint stop's profile (odv.safety.supervisor): k from 1 to 0, g its integral, k'
+    its rate; every joint's deceleration qd0 k' and jerk qd0 k'' within the FR3's limits,
+    one reaching them, in T = 1/A + A/J."""
+    from odv.robot.model import RobotModel
+    from odv.safety.supervisor import Supervisor, SupervisorParams
+
+    fr3 = RobotModel("fr3")
+    sup = Supervisor(SupervisorParams(), 0.001, fr3.q_min, fr3.q_max, fr3.stop_joint_accel,
+                     fr3.stop_joint_jerk)
+    qd0 = np.array([0.1, -0.27, 0.0, 0.05, 0.0, 0.0, 0.2])
+    sup.begin_stop(0.0, 1, np.zeros(3), np.eye(3), np.zeros(6), qd0)
+    A, J = 10.0 / 0.27, 5000.0 / 0.27  # the fastest joint binds
+    T = sup.events[0].value
+    assert T == pytest.approx(1 / A + A / J, rel=1e-12)  # 27 ms + 2 ms
+    h = 1e-5
+    s = np.arange(0.0, 1.2 * T, h)
+    gk = []
+    for si in s:
+        sup._stop_t = si
+        gk.append(sup.stop_scale())
+    g, k, kd = np.array(gk).T
+    assert k[0] == 1.0 and k[-1] == 0.0 and kd[0] == 0.0 and kd[-1] == 0.0
+    np.testing.assert_allclose(np.gradient(g, h), k, atol=1e-6)  # g' = k
+    np.testing.assert_allclose(np.gradient(k, h)[1:-1], kd[1:-1], atol=2e-2 * A)  # k' = kd
+    decel = np.abs(np.outer(kd, qd0))
+    jerk = np.abs(np.outer(np.diff(kd) / h, qd0))
+    assert decel.max() == pytest.approx(10.0, rel=1e-9) and decel.max() <= 10.0 + 1e-9
+    assert jerk.max() <= 5000.0 * (1 + 1e-6)
+    assert g[-1] == pytest.approx(0.5 * T, rel=1e-9)  # the profile is symmetric about T/2
+
+
+def test_fr3_held_after_the_sensor_dies_in_process():
+    """The F/T stream dies at the operator's fastest turn (E2_3D on the FR3, odv's plant):
+    the supervisor stops every joint within the FR3's datasheet limits (its model file's, no
+    setting needed) and holds them. Held (every joint below HELD_QD, the hold law on) comes
+    after the stop's profile, T = max|qd0| / 10 rad/s^2 + 2 ms at the FR3's limits, and
+    within the hold law's settling (4 / omega, the controller's 15 Hz) after it."""
+    from odv.driver.franky_scene import loopback_scenario
+    from odv.driver.loop import HELD_QD, MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+
+    sc = loopback_scenario(0.85)
+    robot = SimRobot(sc)
+    sensor = SimSensor(robot)
+
+    def kill(k, t):
+        if k == 750:
+            sensor.silence()
+
+    res = run_driver(robot.cycle, robot, sensor,
+                     DriverParams(duration=0.85, tare_time=0.0, hold_time=0.0, deadline=1e9),
+                     sc.supervisor, on_period=kill)
+    fault = next(e for e in res.events if e.kind == "fault")
+    assert fault.cause == "ft_stale"
+    k = int(np.searchsorted(res.t, fault.time))
+    qd0 = np.abs(res.qd[k]).max()
+    T = fault.value
+    assert T == pytest.approx(qd0 / 10.0 + 10.0 / 5000.0, rel=0.05)  # measured at the fault
+    held = res.held_after(fault.time)
+    omega = 2 * np.pi * sc.controller.bandwidth_hz
+    print(f"\nF/T died at 0.750 s, detected at {fault.time:.3f} s, fastest joint "
+          f"{qd0:.3f} rad/s: stop profile {T * 1e3:.1f} ms, held (< {HELD_QD} rad/s) "
+          f"{held * 1e3:.0f} ms after the detection")
+    assert held is not None and T - 0.001 <= held <= T + 4 / omega
+    after = res.t >= fault.time + held
+    assert (res.mode[after] == MODES.index("holding")).all()
+    drift = np.linalg.norm(res.p_E[after] - res.p_E[after][0], axis=1).max()
+    assert drift < 1e-3  # E stays where the joints are held (the operator still pulls)
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
 def _odv(*args):
     return subprocess.run([sys.executable, "-m", "odv", *args], capture_output=True,
                           text=True, timeout=120)

@@ -25,7 +25,7 @@ pytest.importorskip("franky_sim", reason="needs franky-sim (pip install 'odv[fra
 
 from odv.driver.franka import FrankaRobot, RobotError, check_model  # noqa: E402
 from odv.driver.franky_scene import FT_OFFSET, loopback_args, loopback_scenario  # noqa: E402
-from odv.driver.loop import MODES, DriverParams, run_driver  # noqa: E402
+from odv.driver.loop import HELD_QD, MODES, DriverParams, run_driver  # noqa: E402
 from odv.driver.mount import MountedSensor, SensorMount  # noqa: E402
 from odv.driver.netft import NetFTClient, NetFTConfig  # noqa: E402
 from odv.driver.sim import SimRobot, SimSensor  # noqa: E402
@@ -143,23 +143,32 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     assert stale, res.events
     t_detect = stale[0].time
     after = res.t >= t_detect
-    modes = res.mode[after]
-    assert (modes != MODES.index("normal")).all()  # stopped from the detection on
-    held = res.t[after][modes == MODES.index("holding")]
-    T_stop = stale[0].value  # the stop's deceleration time to rest (s)
-    print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s, stop "
-          f"reference at rest after {T_stop * 1e3:.0f} ms, holding from {held[0]:.3f} s; "
-          f"events {res.events}")
+    assert (res.mode[after] != MODES.index("normal")).all()  # stopped from the detection on
     # stale after stale_cycles periods without a sample (+ the signal's and the last
-    # datagram's way); the stop starts in the period of the detection and its reference is
-    # at rest after T_stop (E's speed over the FR3's Cartesian deceleration limits)
+    # datagram's way); the stop starts in the period of the detection
     assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 3) * 0.001
     assert res.mode[np.searchsorted(res.t, t_detect)] != MODES.index("normal")
-    assert held.size and 0.0 <= held[0] - t_detect <= T_stop + 0.002
-    # held: E stays where the stop left it (the operator still pulls on a stiff arm)
-    drift = np.linalg.norm(res.p_E[res.t >= held[0]] - res.p_E[res.t >= held[0]][0], axis=1)
+    # the stop: every joint within the FR3's datasheet limits (10 rad/s^2, 5000 rad/s^3, its
+    # model file's), T = max |qd0| / 10 + 2 ms; held: every joint below HELD_QD with the
+    # hold law on, within the hold law's settling (4 / omega) after the profile's end
+    k = int(np.searchsorted(res.t, t_detect))
+    qd0 = np.abs(res.qd[k]).max()
+    T_stop = stale[0].value
+    held = res.held_after(t_detect)
+    omega = 2 * np.pi * sc.controller.bandwidth_hz
+    print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s, fastest "
+          f"joint {qd0:.3f} rad/s, stop profile {T_stop * 1e3:.1f} ms, held (< {HELD_QD} "
+          f"rad/s) {held * 1e3 if held is not None else float('nan'):.0f} ms after the "
+          f"detection; events {res.events}")
+    assert T_stop == pytest.approx(qd0 / 10.0 + 10.0 / 5000.0, rel=0.05)
+    assert held is not None and T_stop - 0.001 <= held <= T_stop + 4 / omega
+    # held: E stays where the joints are held while the supervisor holds (the operator still
+    # pulls on a stiff arm; in the loop's own hold after the run its turn goes on and bends
+    # the arm more)
+    held_E = res.p_E[(res.t >= t_detect + held) & (res.mode == MODES.index("holding"))]
+    drift = np.linalg.norm(held_E - held_E[0], axis=1)
     print(f"E within {drift.max() * 1e3:.2f} mm of the held pose")
-    assert drift.max() < 0.003
+    assert drift.max() < 0.001
 
 
 class _WrongVersionServer:

@@ -233,7 +233,10 @@ def _write_into(out: Path, scenario, res, robot: str, extra: dict, files: dict) 
         "tare_N_Nm": res.bias.tolist(), "figures": res.figures(),
         "compute": _percentiles(res.compute), "period": _percentiles(res.period[1:]),
         "modes": {m: int((res.mode == i).sum()) for i, m in enumerate(MODES)},
-        "supervisor_events": [str(e) for e in res.events], **extra,
+        "supervisor_events": [str(e) for e in res.events],
+        # held (odv.driver.loop.HELD_QD) after the first fault's detection, s
+        "held_after_fault_s": next((res.held_after(e.time) for e in res.events
+                                    if e.kind == "fault"), None), **extra,
     }
     write_atomic(out / "summary.json", json.dumps(summary, indent=1))
     return summary

@@ -36,13 +36,12 @@ __all__ = ["build_scene", "FT_OFFSET", "LOOPBACK", "loopback_scenario", "main"]
 
 #: the loopback tests' scenario: E2_3D (the paper's rod rendered as a disc on a spindle,
 #: turned about C) on the FR3 franky-sim simulates, at its physics step, from Franka's ready
-#: pose, with the loopback sensor (no noise, no delay but the network's) and the supervisor's
-#: stop at the FR3's Cartesian limits (13 m/s^2, 25 rad/s^2, Franka's datasheet)
+#: pose, with the loopback sensor (no noise, no delay but the network's) and the supervisor on
+#: (its stop: the FR3's datasheet joint limits, from the model file)
 LOOPBACK = ("E2_3D", ('robot.model="fr3"', "run.physics_dt=0.001",
                       "run.q0=[0.0, -0.7853982, 0.0, -2.3561945, 0.0, 1.5707963, 0.7853982]",
                       "sensor.delay_samples=0", "sensor.noise_std=[0, 0, 0, 0, 0, 0]",
-                      "supervisor.enabled=true", "supervisor.stop_accel=13.0",
-                      "supervisor.stop_angular_accel=25.0"))
+                      "supervisor.enabled=true"))
 
 
 def loopback_scenario(duration: float | None = None) -> Scenario:

@@ -14,8 +14,9 @@ sensor's readings over ``tare_time`` are averaged and its offset taken out so th
 the static wrench of the object the observer assumes (the tare), and the cycle is reset
 there (the virtual object where the real one is, a zero estimate). Stop: after ``duration``
 (the motion finished) or at a fault the controller holds E at its last measured pose for
-``hold_time``, then the robot is told the motion is finished (a Franka then holds its
-position itself). A period whose compute time (state in to torque out) exceeds ``deadline``
+``hold_time`` (when the supervisor's stop is holding the robot already, that stop goes on
+holding it), then the robot is told the motion is finished (a Franka then holds its position
+itself). A period whose compute time (state in to torque out) exceeds ``deadline``
 is counted; ``max_overruns`` in a row end the run (the robot is then held).
 
 What a robot and a sensor must provide (:class:`Robot`, :class:`Sensor`); the simulated
@@ -44,9 +45,15 @@ from odv.safety.supervisor import SupervisorParams
 Array = NDArray[np.float64]
 
 __all__ = ["Robot", "Sensor", "DriverParams", "DriverResult", "run_driver", "static_wrench_E",
-           "MODES"]
+           "MODES", "HELD_QD", "HELD_DWELL"]
 
 MODES = ("normal", "stopping", "holding", "latched", "hold", "unsupervised")
+
+#: held: the supervisor holding (its stop finished, the hold law active) and every joint
+#: slower than HELD_QD (rad/s; about 1 cm/s at E on an FR3's reach), for HELD_DWELL s on end
+#: (a settling time's dwell: an operator who goes on pulling can overpower a held arm later)
+HELD_QD = 0.02
+HELD_DWELL = 0.05
 
 
 class Robot(Protocol):
@@ -174,6 +181,25 @@ class DriverResult:
             setattr(self, f, getattr(self, f)[:k])
         return self
 
+    def held_after(self, t: float, qd_max: float = HELD_QD,
+                   dwell: float = HELD_DWELL) -> float | None:
+        """The time from t to the first period from which the robot is held (:data:`HELD_QD`)
+        for ``dwell`` s, every period; None if it never is."""
+        k0 = int(np.searchsorted(self.t[: self.n], t))
+        held = (self.mode[k0:self.n] == MODES.index("holding")) & \
+            (np.abs(self.qd[k0:self.n]).max(axis=1) < qd_max)
+        tt = self.t[k0:self.n]
+        run_start = None
+        for i in range(len(held)):
+            if not held[i]:
+                run_start = None
+                continue
+            if run_start is None:
+                run_start = i
+            if tt[i] - tt[run_start] >= dwell - 1e-9:
+                return float(tt[run_start] - t)
+        return None
+
     def figures(self) -> dict[str, float]:
         """Figures of merit from the loop's own signals (no simulator truth needed): E's
         excursion from its start (RMS and peak, m), the tracking error (RMS, m), the
@@ -285,6 +311,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     overruns = 0
     holding = False
     hold_left = hold_steps
+    x_hold_set = False
     k = 0
     t_prev = time.perf_counter()
     gc.collect()
@@ -305,8 +332,14 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             t0 = time.perf_counter()
             sensor.poll()
             np.subtract(sensor.wrench, bias, out=F)
-            if holding:
-                if hold_left == hold_steps:  # E held at its last measured pose, at rest
+            if holding and sup is not None and sup.mode != "normal":
+                # the supervisor's stop holds the robot already: it goes on holding it
+                tau = sup.step(q, qd, F, t, sensor.seq)
+                hold_left -= 1
+                mode = hold_mode
+            elif holding:
+                if not x_hold_set:  # E held at its last measured pose, at rest
+                    x_hold_set = True
                     st = cycle.robot.evaluate(q)
                     X_hold[0:3], X_hold[3:12] = st.p_OE, st.R_OE.ravel()
                     X_hold[12:] = 0.0

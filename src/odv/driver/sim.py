@@ -72,8 +72,15 @@ class SimSensor:
         self._every = r.scenario.sensor.period_steps
         self._k = 0
         self.seq = 0
+        self.silent = False
+
+    def silence(self) -> None:
+        """Stop the stream for good (a cable pulled): no new sample, the last one stays."""
+        self.silent = True
 
     def poll(self) -> bool:
+        if self.silent:
+            return False
         self._k += 1
         self.wrench[:] = self._run.F_meas
         if (self._k - 1) % self._every == 0:

@@ -145,6 +145,11 @@ class RobotModel:
         self.q_max = np.where(limited, rng[:, 1], np.inf)
         self.viscous = np.array(m.dof_damping[self.dadr])
         self.coulomb = np.array(m.dof_frictionloss[self.dadr])
+        #: the safe stop's joint deceleration (rad/s^2) and jerk (rad/s^3) limits, one per
+        #: joint, from the file's <custom> numerics odv_stop_joint_accel and _jerk (a robot's
+        #: datasheet limits); None when the file has none (odv.safety.supervisor)
+        self.stop_joint_accel = self._numeric("odv_stop_joint_accel")
+        self.stop_joint_jerk = self._numeric("odv_stop_joint_jerk")
         for arr in (self.tau_max, self.q_min, self.q_max, self.viscous, self.coulomb):
             arr.setflags(write=False)
         offsets, size = RK.layout(n, m.nv)
@@ -156,6 +161,20 @@ class RobotModel:
                             *offsets, *self.qadr, *self.dadr], dtype=np.int64)
         self.RI.setflags(write=False)
         self.RW = np.zeros(size)
+
+    def _numeric(self, name: str) -> Array | None:
+        """The file's <numeric name=...> with one value > 0 per joint, or None."""
+        m = self.model
+        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+        if i < 0:
+            return None
+        a = int(m.numeric_adr[i])
+        x = np.array(m.numeric_data[a:a + int(m.numeric_size[i])], dtype=float)
+        if x.shape != (self.n,) or not (np.isfinite(x) & (x > 0)).all():
+            raise ParameterError(name, f"must be {self.n} values > 0, one per joint "
+                                 f"({self.path})", x.tolist())
+        x.setflags(write=False)
+        return x
 
     def _torque_limits(self) -> Array:
         m = self.model

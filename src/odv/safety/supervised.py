@@ -140,6 +140,18 @@ def _read_E_only(RI, RW, meas):
     _read_E(RI, RW, meas)
 
 
+@njit(cache=True, inline="always")
+def _clip(t, lim):
+    """(t within +-lim, whether it was outside); a non-finite t is 0."""
+    if not math.isfinite(t):
+        return 0.0, False
+    if t > lim:
+        return lim, True
+    if t < -lim:
+        return -lim, True
+    return t, False
+
+
 @njit(cache=True)
 def _damped(Sk, RI, RW, q, qd, zeros, rate, tau_max, out):
     """The damped stop: gravity compensation at q minus rate_i M_ii(q) qd_i, saturated to
@@ -150,15 +162,31 @@ def _damped(Sk, RI, RW, q, qd, zeros, rate, tau_max, out):
     oM, oC = RI[RK.I_M], RI[RK.I_C]
     sat = False
     for k in range(n):
-        t = RW[oC + k] - rate[k] * RW[oM + k * n + k] * qd[k]
-        lim = tau_max[k]
-        if not math.isfinite(t):
-            t = 0.0
-        elif t > lim:
-            t, sat = lim, True
-        elif t < -lim:
-            t, sat = -lim, True
-        out[k] = t
+        out[k], s = _clip(RW[oC + k] - rate[k] * RW[oM + k * n + k] * qd[k], tau_max[k])
+        sat = sat or s
+    Sk[TS.S_PRIMED] = 0.0
+    return sat
+
+
+@njit(cache=True)
+def _joint_hold(Sk, RI, RW, q, qd, q_ref, qd_ref, qdd_ref, kp, kd, tau_max, out, meas_ref):
+    """The joint stop and hold: E at the reference (q_ref, qd_ref) into meas_ref (for the
+    logs), then the computed torque c(q, qd) + M(q) (qdd_ref + kd (qd_ref - qd) + kp (q_ref -
+    q)) saturated to tau_max; returns whether it saturated. The controller's disturbance
+    observer restarts (as in _damped)."""
+    n = q.shape[0]
+    RK.robot_eval(RI, RW, q_ref, 0, qd_ref, 0)
+    _read_E(RI, RW, meas_ref)
+    RK.robot_eval(RI, RW, q, 0, qd, 0)
+    oM, oC = RI[RK.I_M], RI[RK.I_C]
+    sat = False
+    for k in range(n):
+        t = RW[oC + k]
+        for j in range(n):
+            t += RW[oM + k * n + j] * (qdd_ref[j] + kd * (qd_ref[j] - qd[j])
+                                       + kp * (q_ref[j] - q[j]))
+        out[k], s = _clip(t, tau_max[k])
+        sat = sat or s
     Sk[TS.S_PRIMED] = 0.0
     return sat
 
@@ -211,7 +239,8 @@ class SupervisedControlCycle:
         self.params = p = params or SupervisorParams()
         robot = cycle.robot
         self.n = n = robot.n
-        self.supervisor = Supervisor(p, cycle.dt, robot.q_min, robot.q_max)
+        self.supervisor = Supervisor(p, cycle.dt, robot.q_min, robot.q_max,
+                                     robot.stop_joint_accel, robot.stop_joint_jerk)
         self._tau_max = np.array(robot.tau_max, dtype=float)
         g = cycle.geometry
         self._R_EG = np.array(g.R_EG)
@@ -222,6 +251,11 @@ class SupervisedControlCycle:
         self._meas = np.zeros(18)  # E measured: p (0:3), R (3:12), twist (12:18), in O
         self._V0 = np.zeros(6)
         self._tau_d = np.zeros(n)
+        # the joint stop: the joints at its start, its reference, E there (odv.safety.supervisor)
+        self._q0s, self._qd0s = np.zeros(n), np.zeros(n)
+        self._q_ref, self._qd_ref, self._qdd_ref = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._meas_ref = np.zeros(18)
+        self._q0_known = False
         self.tau = np.zeros(n)
         self._pending = 0
         self._fade = 1.0
@@ -351,8 +385,11 @@ class SupervisedControlCycle:
                 self._pending |= rmask
                 self._enter_stop(rmask, jok, use_measured=True)
                 sup.advance_stop()
-                self._X[:] = sup.X_stop
-                tau = cyc.control(q, qd, use_estimate=False)
+                if sup.joint_stop:
+                    tau, _ = self._joint_stopped(q, qd)
+                else:
+                    self._X[:] = sup.X_stop
+                    tau = cyc.control(q, qd, use_estimate=False)
         else:
             if sup.mode == NORMAL:
                 self._enter_stop(mask, jok)
@@ -375,10 +412,17 @@ class SupervisedControlCycle:
         if jok and ref_ok and not use_measured:
             d = X[:3] - m[:3]
             ref_ok = math.sqrt(float(d @ d)) <= sup.params.max_tracking_error
+        # the joint stop starts from the joints as measured (at rest if they are not usable)
+        self._q0_known = jok
+        if jok:
+            self._q0s[:], self._qd0s[:] = self._q, self._qd
+        else:
+            self._qd0s[:] = 0.0
+        qd0 = self._qd0s
         if ref_ok and not use_measured:
-            sup.begin_stop(self._t, mask, X[0:3], X[3:12], X[12:18])
+            sup.begin_stop(self._t, mask, X[0:3], X[3:12], X[12:18], qd0)
         else:  # the measured state (of this cycle, or the last usable one)
-            sup.begin_stop(self._t, mask, m[0:3], m[3:12], m[12:18])
+            sup.begin_stop(self._t, mask, m[0:3], m[3:12], m[12:18], qd0)
 
     def _stopped_cycle(self, q: np.ndarray, qd: np.ndarray, mask: int, jok: bool, fok: bool,
                        observed: bool) -> tuple[np.ndarray, bool]:
@@ -400,6 +444,8 @@ class SupervisedControlCycle:
             sup.hold_at(m[0:3], m[3:12])
             self._X[:] = sup.X_stop
             tau = self._tau_d
+        elif jok and sup.joint_stop:
+            tau, damped_sat = self._joint_stopped(q, qd)
         elif jok:
             self._X[:] = sup.X_stop
             tau = cyc.control(q, qd, use_estimate=False)
@@ -412,6 +458,27 @@ class SupervisedControlCycle:
         if sup.update_clear(self._t, mask) and fok and jok and sup.recovered(self._t):
             self._resync()
         return tau, damped_sat
+
+    def _joint_stopped(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, bool]:
+        """A period of the joint stop (or its hold): the joints' reference on the profile,
+        the computed torque on it, E's reference (for the logs) where it puts E."""
+        if not self._q0_known:  # the stop began without usable joints: hold them here
+            self._q0s[:], self._qd0s[:] = q, 0.0
+            self._q0_known = True
+        g, k, kd = self.supervisor.stop_scale()
+        qd0 = self._qd0s
+        np.multiply(qd0, g, out=self._q_ref)
+        self._q_ref += self._q0s
+        np.multiply(qd0, k, out=self._qd_ref)
+        np.multiply(qd0, kd, out=self._qdd_ref)
+        kP = self.cycle.controller.P  # type: ignore[union-attr]
+        sat = bool(_joint_hold(self._kS, self.cycle.robot.RI, self.cycle.robot.RW, q, qd,
+                               self._q_ref, self._qd_ref, self._qdd_ref, kP[TS.P_KP],
+                               kP[TS.P_KD], self._tau_max, self._tau_d, self._meas_ref))
+        X, m = self._X, self._meas_ref
+        X[0:18] = m
+        X[18:24] = 0.0
+        return self._tau_d, sat
 
     def _resync(self) -> None:
         """The VIM re-synchronised to the real object's measured pose and twist (no jump)."""

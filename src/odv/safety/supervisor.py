@@ -30,7 +30,15 @@ reference, or the measured state when the reference is suspect or off by more th
 ``max_tracking_error``) the twist decelerates at constant rate to rest, the linear velocity
 at no more than ``stop_accel`` and the angular velocity (about its fixed axis) at no more than
 ``stop_angular_accel``, both reaching zero together; the pose is then held (the controller's
-critically damped error dynamics hold it, handling-force compensation off). The VIM is
+critically damped error dynamics hold it, handling-force compensation off). A robot with joint
+deceleration limits (``stop_joint_accel``, ``stop_joint_jerk``, by default its model file's
+datasheet limits: odv.robot.model.RobotModel.stop_joint_accel) stops in joint space instead:
+every joint's speed qd0 at the fault is scaled by one profile k(s) from 1 to 0 (the arm stops
+along its path, the null space of a redundant arm included), |qd0_i k'| within the
+deceleration limit and |qd0_i k''| within the jerk limit of every joint, the shortest such
+profile (k'' = -J, then k' = -A, then k'' = +J; A = min_i a_i / |qd0_i|, J = min_i j_i /
+|qd0_i|; T = 1/A + A/J, or 2/sqrt(J) when A^2 > J); the joints are then held at where the
+profile ends (computed torque on the joint error with the controller's gains). The VIM is
 frozen. When the robot cannot follow a reference (torque saturation, tracking error) the stop
 is damped instead: gravity compensation minus ``stop_damping`` M_ii(q) qd_i. When every
 condition has been clear for ``recovery_time`` s with the reference at rest, the VIM is
@@ -135,7 +143,10 @@ class SupervisorParams:
         stop_damping [1/s]: the damped stop's rate, tau_i = g_i(q) - stop_damping_i M_ii(q)
         qd_i (scale-free: the same number suits any arm; a number or one per joint).
         energy_margin: allowed growth of the VIM's passivity residual [J]. stop_accel [m/s^2],
-        stop_angular_accel [rad/s^2]: the safe stop's deceleration of E. recovery_time [s].
+        stop_angular_accel [rad/s^2]: the safe stop's deceleration of E (the Cartesian stop).
+        stop_joint_accel [rad/s^2], stop_joint_jerk [rad/s^3]: a number or one per joint; the
+        joint-space stop's limits (module doc); None: the robot model's (its file's datasheet
+        limits), and the Cartesian stop for a model without them. recovery_time [s].
         recovery_ramp [s]: after a recovery the estimated operator wrench is faded into the
         VIM linearly over this time (the operator may still be pushing: a step would jolt the
         restarted VIM). recentre_on_recovery: move C to the re-synchronised pose.
@@ -163,6 +174,8 @@ class SupervisorParams:
     energy_margin: float = 1.0
     stop_accel: float = 2.0
     stop_angular_accel: float = 10.0
+    stop_joint_accel: Any = None
+    stop_joint_jerk: Any = None
     recovery_time: float = 0.2
     recovery_ramp: float = 0.5
     recentre_on_recovery: bool = True
@@ -208,6 +221,11 @@ class SupervisorParams:
         s(self, "saturation_cycles", val.integer("saturation_cycles", self.saturation_cycles, 1))
         s(self, "stop_damping",
           _scalar_or_list("stop_damping", self.stop_damping, "1/s", allow_zero=True))
+        for name, unit in (("stop_joint_accel", "rad/s^2"), ("stop_joint_jerk", "rad/s^3")):
+            if getattr(self, name) is not None:
+                s(self, name, _scalar_or_list(name, getattr(self, name), unit, allow_zero=False))
+        if self.stop_joint_jerk is not None and self.stop_joint_accel is None:
+            raise ParameterError("stop_joint_jerk", "needs stop_joint_accel", self.stop_joint_jerk)
         s(self, "max_recoveries", val.integer("max_recoveries", self.max_recoveries, 0))
         if self.points_E is not None:
             pts = val.finite_array("points_E", self.points_E)
@@ -225,7 +243,8 @@ class SupervisorParams:
         """The per-joint fields (``joint_range``, ``max_joint_speed``, ``stop_damping``) fit
         an arm of n joints (ParameterError naming the field otherwise); a scenario can check
         this when it loads, the :class:`Supervisor` does when it is built."""
-        for key in ("joint_range", "max_joint_speed", "stop_damping"):
+        for key in ("joint_range", "max_joint_speed", "stop_damping", "stop_joint_accel",
+                    "stop_joint_jerk"):
             value = getattr(self, key)
             if value is not None:
                 per_joint(key, value, n)
@@ -361,13 +380,17 @@ class Supervisor:
 
     ``q_min``, ``q_max``: the robot's joint limits (rad; +-inf where unlimited), n entries;
     the per-joint parameters are checked against n (ParameterError naming the field).
+    ``joint_accel``, ``joint_jerk``: the robot's own stop limits (its model's, n each, or
+    None), used unless the parameters give them; with either, the stop is in joint space
+    (:attr:`joint_stop`, :meth:`stop_scale`).
     ``check_inputs(...)`` and ``check_reference(...)`` return a mask of :data:`BIT` flags;
     :meth:`step` records the cycle's time. The stop reference of E is :attr:`X_stop` (the
     layout of :data:`X_SIZE`: p, R, twist, acceleration in O).
     """
 
     def __init__(self, params: SupervisorParams, dt: float, q_min: ArrayLike,
-                 q_max: ArrayLike) -> None:
+                 q_max: ArrayLike, joint_accel: ArrayLike | None = None,
+                 joint_jerk: ArrayLike | None = None) -> None:
         if not isinstance(params, SupervisorParams):
             raise ParameterError("params", "must be SupervisorParams", type(params).__name__)
         self.params = p = params
@@ -395,6 +418,18 @@ class Supervisor:
         self.qd_limit = np.minimum(per_joint("max_joint_speed", p.max_joint_speed, n),
                                    MAX_ABS_QD)
         self.stop_damping = per_joint("stop_damping", p.stop_damping, n)
+        #: the joint stop's limits (n each; None: the Cartesian stop)
+        self.joint_accel: np.ndarray | None = None
+        self.joint_jerk = np.full(n, math.inf)
+        if p.stop_joint_accel is not None:
+            self.joint_accel = per_joint("stop_joint_accel", p.stop_joint_accel, n)
+            if p.stop_joint_jerk is not None:
+                self.joint_jerk = per_joint("stop_joint_jerk", p.stop_joint_jerk, n)
+        elif joint_accel is not None:
+            self.joint_accel = np.array(joint_accel, dtype=float).reshape(n)
+            if joint_jerk is not None:
+                self.joint_jerk = np.array(joint_jerk, dtype=float).reshape(n)
+        self._profile = (0.0, 0.0, 0.0, 0.0)  # the joint stop's A, J, ramp and cruise times
         if np.any(self.stop_damping * self.dt >= 2.0):
             raise ParameterError("stop_damping", f"must be below 2/dt = {2.0 / self.dt:g} 1/s "
                                  "(a stable discrete damping)", p.stop_damping)
@@ -523,10 +558,56 @@ class Supervisor:
         self._r_min = 0.0
 
     # ------------------------------------------------------------------ state machine
+    @property
+    def joint_stop(self) -> bool:
+        """Whether the stop is in joint space (the robot's joint limits are known)."""
+        return self.joint_accel is not None
+
+    def _joint_profile(self, qd0: np.ndarray) -> float:
+        """The joint stop's profile from the joint speeds qd0 (module doc); its duration."""
+        assert self.joint_accel is not None
+        s = np.abs(qd0)
+        moving = np.isfinite(s) & (s > 0.0)
+        if not moving.any():
+            self._profile = (0.0, 0.0, 0.0, 0.0)
+            return 0.0
+        A = float(np.min(self.joint_accel[moving] / s[moving]))
+        J = float(np.min(self.joint_jerk[moving] / s[moving]))
+        if A * A > J:  # no constant-deceleration phase: a triangle of k'
+            A = math.sqrt(J)
+        ramp = A / J  # 0 without a jerk limit
+        cruise = 1.0 / A - ramp
+        self._profile = (A, J, ramp, cruise)
+        return 2.0 * ramp + cruise
+
+    def stop_scale(self) -> tuple[float, float, float]:
+        """The joint stop's (g, k, k') now: the joints are at q0 + qd0 g, moving at qd0 k,
+        accelerating at qd0 k' (g = the integral of k from the stop's start)."""
+        A, J, ramp, cruise = self._profile
+        s = min(self._stop_t, self._stop_T)
+        if self._stop_T <= 0.0:
+            return 0.0, 0.0, 0.0
+        g, k, kd = 0.0, 1.0, 0.0
+        if ramp > 0.0:  # jerk phase: k' = -J s
+            r = min(s, ramp)
+            g, k, kd = r - J * r ** 3 / 6.0, 1.0 - 0.5 * J * r * r, -J * r
+        if s > ramp:  # constant deceleration
+            u = min(s - ramp, cruise)
+            g, k, kd = g + k * u - 0.5 * A * u * u, k - A * u, -A
+            if ramp > 0.0 and s > ramp + cruise:  # the jerk phase to rest: k' = -A + J u
+                u = s - ramp - cruise
+                g += k * u - 0.5 * A * u * u + J * u ** 3 / 6.0
+                k, kd = k - A * u + 0.5 * J * u * u, -A + J * u
+        if s >= self._stop_T:
+            k, kd = 0.0, 0.0
+        return g, k, kd
+
     def begin_stop(self, t: float, mask: int, p0: ArrayLike, R0: ArrayLike,
-                   V0: ArrayLike) -> None:
+                   V0: ArrayLike, qd0: np.ndarray | None = None) -> None:
         """Enter the safe stop from E's pose (p0, R0) and twist V0 = [v; w] (in O): constant
-        deceleration to rest, then hold (module doc). A non-finite twist counts as rest."""
+        deceleration to rest, then hold (module doc). A non-finite twist counts as rest. With
+        the joint stop (:attr:`joint_stop`) the joint speeds ``qd0`` set its duration (zero
+        without them: the joints held where they are)."""
         p = self.params
         S0 = self._S0
         S0[0:3] = p0
@@ -534,8 +615,11 @@ class Supervisor:
         S0[12:18] = V0
         np.copyto(S0[12:18], 0.0, where=~np.isfinite(S0[12:18]))
         v, w = S0[12:15], S0[15:18]
-        T = max(math.sqrt(float(v @ v)) / p.stop_accel, math.sqrt(float(w @ w))
-                / p.stop_angular_accel)
+        if self.joint_stop:
+            T = self._joint_profile(np.zeros(self.n) if qd0 is None else qd0)
+        else:
+            T = max(math.sqrt(float(v @ v)) / p.stop_accel, math.sqrt(float(w @ w))
+                    / p.stop_angular_accel)
         self._stop_T = T
         self._stop_t = 0.0
         stop_reference(self.X_stop, S0, T, 0.0)

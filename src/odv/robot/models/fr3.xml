@@ -117,6 +117,14 @@
     <torque name="ft_torque" site="E"/>
   </sensor>
 
+  <custom>
+    <!-- the supervisor's safe stop (odv.safety): every joint decelerates within the FR3's joint
+         acceleration and jerk limits, Franka's FCI documentation, "Robot and interface
+         specifications", section "Limits for Franka Research 3" (rad/s^2, rad/s^3) -->
+    <numeric name="odv_stop_joint_accel" data="10 10 10 10 10 10 10"/>
+    <numeric name="odv_stop_joint_jerk" data="5000 5000 5000 5000 5000 5000 5000"/>
+  </custom>
+
   <keyframe>
     <!-- Franka's "ready" pose -->
     <key name="home" qpos="0 -0.7853982 0 -2.3561945 0 1.5707963 0.7853982"/>
