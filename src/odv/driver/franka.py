@@ -19,11 +19,20 @@ Conventions mapped here (docs/franka.md):
 
 Errors become one-line :class:`RobotError` messages (unreachable, protocol version, a
 reflex or a broken stream during the run).
+
+Scheduling: libfranka's ``Robot(host, config)`` raises the calling thread to SCHED_FIFO 99
+whenever it can, with ``RealtimeConfig.kIgnore`` too (which only ignores a failure to do
+so), and never lowers it. Threads and processes started from that thread afterwards inherit
+it, and busy real-time work starves the machine (a Dask worker, a test suite). The adapter
+gives the thread its own policy back: at once when real time is not wanted, at ``close()``
+when it is (the priority belongs to the robot's session, not to the rest of the program).
 """
 
 from __future__ import annotations
 
+import os
 import socket
+import threading
 from typing import Any
 
 import numpy as np
@@ -66,6 +75,20 @@ def reachable(host: str, timeout: float = 2.0) -> None:
             from None
 
 
+class _Scheduling:
+    """The calling thread's scheduling policy and priority, to be given back to it (by the
+    thread itself; a no-op where the OS has no such calls)."""
+
+    def __init__(self) -> None:
+        self.thread = threading.get_ident()
+        self.saved = ((os.sched_getscheduler(0), os.sched_getparam(0))
+                      if hasattr(os, "sched_getscheduler") else None)
+
+    def restore(self) -> None:
+        if self.saved is not None and threading.get_ident() == self.thread:
+            os.sched_setscheduler(0, *self.saved)  # lowering a priority needs no privilege
+
+
 class FrankaRobot:
     """The odv.driver.loop Robot for a Franka arm at ``host``.
 
@@ -83,16 +106,20 @@ class FrankaRobot:
         plf = _plf()
         reachable(host)
         cfg = plf.RealtimeConfig.kEnforce if realtime else plf.RealtimeConfig.kIgnore
+        self._sched = _Scheduling()
         try:
             self.robot = plf.Robot(host, cfg)
             self.model = self.robot.load_model()
             self._state = self.robot.read_once()
         except Exception as err:  # pylibfranka raises its own exception types
+            self._sched.restore()
             msg = _one_line(err)
             if "version" in msg.lower():
                 raise RobotError(f"robot {host}: wrong libfranka protocol version ({msg})") \
                     from None
             raise RobotError(f"robot {host}: {msg}") from None
+        if not realtime:
+            self._sched.restore()
         self.host = host
         self._plf = plf
         self._ctl: Any = None
@@ -168,6 +195,7 @@ class FrankaRobot:
     def close(self) -> None:
         self.finish()
         self.robot = None
+        self._sched.restore()
 
 
 def _T(col_major: Any) -> np.ndarray:
