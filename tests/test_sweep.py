@@ -6,12 +6,12 @@ point by point (the noise is seeded per point), whatever happened to the workers
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -127,44 +127,41 @@ def cluster(tmp_path):
                 p.wait()
 
 
-@pytest.mark.skipif(bool(os.environ.get("CI")), reason=(
-    "passes alone and with this file (pytest tests/test_sweep.py), but after the rest of the "
-    "suite the killer never sees A busy with a stored point: order-dependent, not yet found"))
 def test_killed_worker_points_rerun_elsewhere_and_equal_serial(tmp_path, cluster):
+    from distributed.diagnostics.plugin import WorkerPlugin
+
     client, procs = cluster
-    # points of 1 s simulated: long enough that A is caught running one on a quiet machine
-    # too (with 0.3 s points a fresh CI machine finished the sweep before the kill)
-    spec = load_spec(_spec(tmp_path, SPEC_20.replace("run.duration=0.3", "run.duration=1.0")))
+    spec = load_spec(_spec(tmp_path, SPEC_20))
     assert spec.n_points == 20
-    worker_a = next(addr for addr, w in client.scheduler_info()["workers"].items()
-                    if w["name"] == "A")
     out = tmp_path / "dist"
-    seen: dict = {}
+    record = tmp_path / "killed.json"
 
-    def kill_a_mid_sweep() -> None:
-        """Once a point is in the dataset and A is running one, kill A (SIGKILL)."""
-        def ready() -> bool:
-            parts = list((out / "points").glob("part-*.parquet")) if out.exists() else []
-            return len(parts) >= 1 and bool(client.processing(workers=[worker_a])
-                                            .get(worker_a))
-        _wait_for(ready, 120, "a point done and A busy")
-        seen["rows_at_kill"] = len(list((out / "points").glob("part-*.parquet")))
-        seen["running_on_a"] = list(client.processing(workers=[worker_a])[worker_a])
-        os.killpg(procs[1].pid, signal.SIGKILL)
-        procs[1].wait()
+    class KillAInItsSecondPoint(WorkerPlugin):
+        """Worker A sends itself SIGKILL as it starts a point, having finished one: decided
+        in A's own state machine, so the kill lands on a point in progress however fast the
+        points run and however the machine schedules the client (a killer polling from the
+        client saw whole sweeps end between two looks)."""
 
-    killer = threading.Thread(target=kill_a_mid_sweep, daemon=True)
-    killer.start()
+        def setup(self, worker) -> None:
+            self.on_a, self.finished = worker.name == "A", 0
+
+        def transition(self, key, start, finish, **kwargs) -> None:
+            if not self.on_a:
+                return
+            self.finished += (start, finish) == ("executing", "memory")
+            if finish == "executing" and self.finished:
+                stored = len(list((out / "points").glob("part-*.parquet")))
+                record.write_text(json.dumps({"key": key, "stored": stored}))
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    client.register_plugin(KillAInItsSecondPoint(), name="kill-a")
     summary = run_sweep(spec, out, scheduler=client.scheduler.address, flush_s=0.0)
-    killer.join(timeout=5)
-    assert procs[1].poll() is not None, "worker A was not killed"
-    assert seen["rows_at_kill"] < 20 and seen["running_on_a"], seen
-    assert (summary.ran, summary.failed, summary.lost) == (20, 0, 0)
-    ids_on_a = {k.rsplit("-", 1)[-1] for k in seen["running_on_a"]}
+    assert procs[1].wait(timeout=10) == -signal.SIGKILL, "worker A was not killed"
+    killed = json.loads(record.read_text())  # the point A held, the rows stored by then
+    assert (summary.ran, summary.failed, summary.lost) == (20, 0, 0), (killed, summary)
 
     rows = _rows(out)
-    assert len(rows) == 20 and len({r["point_id"] for r in rows}) == 20
-    assert ids_on_a <= {r["point_id"] for r in rows}  # A's points were rerun on B
+    assert len(rows) == 20 and len({r["point_id"] for r in rows}) == 20, killed
     assert all(r["outcome"] in ("stable", "unstable") for r in rows)
 
     serial = tmp_path / "serial"
