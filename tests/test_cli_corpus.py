@@ -238,8 +238,23 @@ def test_bad_scenario_file(capsys, workdir, name, content, must):
     _refused(capsys, workdir, ["simulate", path, "--out", "out"], must, f"{path}: ")
 
 
+FRANKA = ["run", "fr3_mass", "--robot", "franka", "--robot-host", "127.0.0.1", "--ft",
+          "netft://127.0.0.1", "--ft-mount"]
+
 # (id, argv with {in} for the inputs folder, text the message must contain, source)
 ARGV = [
+    # odv run --ft-mount
+    ("mount_mm", [*FRANKA, "{in}/mount_mm.toml"], "p_ES_E: must be within 1 m of E (metres, "
+     "not millimetres)", "inputs/mount_mm.toml: "),
+    ("mount_degrees", [*FRANKA, "{in}/mount_deg.toml"], "rpy_ES: must be angles within +-2 pi "
+     "rad (radians, not degrees)", "inputs/mount_deg.toml: "),
+    ("mount_unknown_key", [*FRANKA, "{in}/mount_key.toml"], "xyz: unknown key",
+     "inputs/mount_key.toml: "),
+    ("mount_sign", [*FRANKA, "{in}/mount_sign.toml"], "sign: must be +1 or -1",
+     "inputs/mount_sign.toml: "),
+    ("mount_missing", [*FRANKA, "{in}/nope.toml"], "no such file", "inputs/nope.toml: "),
+    ("mount_on_sim", ["run", "fr3_mass", "--ft-mount", "{in}/mount_mm.toml"],
+     "only with --robot franka", "--ft-mount: "),
     # --set
     ("set_no_equals", ["simulate", "E2", "--set", "run.duration"], "must look like key=value",
      "--set"),
@@ -363,6 +378,10 @@ def config_inputs(workdir):
     (workdir / "inputs" / "cfg_unknown.toml").write_text("masss = 3.0\n")
     (workdir / "inputs" / "cfg_bool.toml").write_text("mass = true\n")
     (workdir / "inputs" / "cfg_binary.toml").write_bytes(b"\x00\x01\x02")
+    (workdir / "inputs" / "mount_mm.toml").write_text("p_ES_E = [0.0, 0.0, 37.5]\n")
+    (workdir / "inputs" / "mount_deg.toml").write_text("rpy_ES = [0.0, 0.0, 90.0]\n")
+    (workdir / "inputs" / "mount_key.toml").write_text("xyz = [0.0, 0.0, 0.04]\n")
+    (workdir / "inputs" / "mount_sign.toml").write_text("sign = 0.5\n")
     return workdir
 
 

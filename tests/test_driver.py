@@ -98,14 +98,14 @@ def test_mount_moves_the_sensor_wrench_to_E_and_flips_its_sign():
         def poll(self):
             return True
 
-    m = MountedSensor(Src(), SensorMount(R_ES, p))
+    m = MountedSensor(Src(), SensorMount(p, (0.0, 0.0, np.pi / 2)))
     m.poll()
     f_E = -(R_ES @ f_S)  # the robot's push on the object = minus the load on the sensor
     n_E = -(R_ES @ n_S) + np.cross(p, f_E)  # the same wrench's moment about E
     np.testing.assert_allclose(m.wrench, np.concatenate([f_E, n_E]), atol=1e-15)
     assert m.seq == 7
-    with pytest.raises(ParameterError, match="R_ES"):
-        SensorMount(R_ES=2 * np.eye(3))
+    with pytest.raises(ParameterError, match="rpy_ES: must be angles within"):
+        SensorMount(rpy_ES=(0.0, 0.0, 90.0))  # degrees
 
 
 @pytest.mark.parametrize("name, sets", [

@@ -7,6 +7,7 @@ for the module (127.x.y.z only); every test stops what it started. The per-perio
 round-trip times are printed (``pytest -s``), never asserted.
 """
 
+import contextlib
 import json
 import os
 import signal
@@ -26,7 +27,7 @@ pytest.importorskip("franky_sim", reason="needs franky-sim (pip install 'odv[fra
 from odv.driver.franka import FrankaRobot, RobotError, check_model  # noqa: E402
 from odv.driver.franky_scene import FT_OFFSET, loopback_args, loopback_scenario  # noqa: E402
 from odv.driver.loop import HELD_QD, MODES, DriverParams, run_driver  # noqa: E402
-from odv.driver.mount import MountedSensor, SensorMount  # noqa: E402
+from odv.driver.mount import MountedSensor, SensorMount, load_mount  # noqa: E402
 from odv.driver.netft import NetFTClient, NetFTConfig  # noqa: E402
 from odv.driver.sim import SimRobot, SimSensor  # noqa: E402
 from odv.experiments.runner import make_cycle  # noqa: E402
@@ -35,10 +36,11 @@ DURATION = 1.5  # s: the operator's first turn of the disc (E2_3D on the FR3)
 
 
 
-@pytest.fixture(scope="module")
-def scene():
-    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", *loopback_args()],
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+@contextlib.contextmanager
+def _serve(*extra):
+    """A franky-sim scene of LOOPBACK (``extra``: more of its arguments), stopped after."""
+    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", *loopback_args(),
+                          *extra], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         line = p.stdout.readline()
         if not line:
@@ -55,6 +57,12 @@ def scene():
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    with _serve() as info:
+        yield info
 
 
 def _connect(scene):
@@ -103,13 +111,15 @@ def test_model_check_and_rendering_agree_with_the_simulator(scene):
     assert (res.mode[: int(DURATION / 0.001)] == MODES.index("normal")).all()
 
 
-def test_silent_sensor_and_dry_run_through_the_cli(scene):
+def test_silent_sensor_and_dry_run_through_the_cli(scene, tmp_path):
     base = [sys.executable, "-m", "odv", "run", *loopback_args(), "--robot", "franka",
             "--robot-host", scene["robot"], "--realtime", "ignore", "--dry-run"]
-    r = subprocess.run(base + ["--ft", scene["ft"]], capture_output=True, text=True,
-                       timeout=120)
+    (tmp_path / "mount.toml").write_text(MOUNT)
+    r = subprocess.run(base + ["--ft", scene["ft"], "--ft-mount", str(tmp_path / "mount.toml")],
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "nothing moved" in r.stdout and "0 lost" in r.stdout
+    assert "mount: S at 0.03 -0.02 -0.05 m from E, rpy 0.4 -0.3 1.2 rad, sign -1" in r.stdout
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
@@ -169,6 +179,57 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     drift = np.linalg.norm(held_E - held_E[0], axis=1)
     print(f"E within {drift.max() * 1e3:.2f} mm of the held pose")
     assert drift.max() < 0.001
+
+
+MOUNT = """# a sensor 6 cm from E, turned (what odv run --ft-mount takes)
+p_ES_E = [0.03, -0.02, -0.05]
+rpy_ES = [0.4, -0.3, 1.2]
+sign = -1.0
+"""
+
+
+def test_a_moved_sensor_gives_the_same_wrench_at_E(tmp_path):
+    """The MuJoCo F/T sensor moved to S (the scene's --ft-mount) and the same mount given to
+    the loop: the wrench at E is the one the sensor at E gives (the same wrench shifted,
+    eq. 13, computed by MuJoCo at S and by odv back to E), tare included."""
+    path = tmp_path / "mount.toml"
+    path.write_text(MOUNT)
+    mount = load_mount(path)
+    sc = loopback_scenario(0.5)
+
+    def run(info, m):
+        robot, client = _connect(info)
+        try:
+            return run_driver(make_cycle(sc), robot, MountedSensor(client, m),
+                              DriverParams(duration=0.5, tare_time=0.1, deadline=0.01),
+                              sc.supervisor)
+        finally:
+            client.close()
+            robot.close()
+    with _serve() as at_E:  # both scenes fresh: the arm at rest at q0
+        ref = run(at_E, SensorMount())
+    with _serve("--ft-mount", str(path)) as moved:
+        res = run(moved, mount)
+    assert not ref.stop_reason and not res.stop_reason
+    # the emulated offset is the sensor's, in S: the mount carries it to E (at E: -offset)
+    np.testing.assert_allclose(res.bias, mount.matrix() @ FT_OFFSET, atol=0.3)
+    # on the robot's clock from each run's start (the operator's plan starts with it)
+    t = ref.t - ref.t[0]
+    F = np.column_stack([np.interp(t, res.t - res.t[0], res.F_m_E[:, i]) for i in range(6)])
+    scale = np.abs(ref.F_m_E).max(axis=0)  # per component, over the operator's pull
+    d = np.abs(F - ref.F_m_E)
+    # the operator's grip (the first ~10 ms, 4 N in 5 ms) and the loop's hold after the run
+    # (a step to rest) are transients, and the two runs' clocks start within a period of
+    # each other; in between, over the rendering, the wrench at E agrees
+    render = (t >= 0.02) & (t < sc.run.duration)
+    err = d[render].max(axis=0)
+    print(f"\nmoved sensor vs at E: |dF| over the rendering up to {np.round(err, 3)}, p99 "
+          f"{np.round(np.percentile(d[render], 99, axis=0), 3)}; in the transients up to "
+          f"{np.round(d[~render].max(axis=0), 2)} (N, N m) of {np.round(scale, 2)}")
+    assert (err <= 0.03 * scale + 0.1).all()
+    # without the mount the same readings are far off (the test can fail)
+    wrong = (SensorMount().matrix() @ np.linalg.inv(mount.matrix()) @ F.T).T
+    assert (np.abs(wrong - ref.F_m_E).max(axis=0) > 0.2 * scale).any()
 
 
 class _WrongVersionServer:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -33,6 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot-host", metavar="HOST", help="the robot's address (--robot franka)")
     p.add_argument("--ft", metavar="URL",
                    help="the F/T sensor, netft://HOST[:PORT][?cpf=N&cpt=N] (--robot franka)")
+    p.add_argument("--ft-mount", metavar="FILE",
+                   help="the sensor's mount: a TOML file with p_ES_E (m), rpy_ES (rad) and "
+                        "sign, the sensor frame S seen from the model's E (default: S = E, "
+                        "the load on the sensor; docs/franka.md) (--robot franka)")
     p.add_argument("--realtime", choices=("enforce", "ignore"), default="enforce",
                    help="libfranka's real-time check (ignore: no real-time kernel, e.g. a "
                         "simulator)")
@@ -68,9 +73,11 @@ def _run(args: argparse.Namespace) -> int:
             raise ParameterError("--robot-host", "is needed with --robot franka", None)
         if not args.ft:
             raise ParameterError("--ft", "is needed with --robot franka", None)
-    elif args.robot_host or args.ft:
-        flag = "--robot-host" if args.robot_host else "--ft"
-        raise ParameterError(flag, "only with --robot franka", args.robot_host or args.ft)
+    else:
+        for flag, value in (("--robot-host", args.robot_host), ("--ft", args.ft),
+                            ("--ft-mount", args.ft_mount)):
+            if value:
+                raise ParameterError(flag, "only with --robot franka", value)
     if not args.deadline_ms > 0:
         raise ParameterError("--deadline-ms", "must be > 0", args.deadline_ms)
     ft_config = None
@@ -78,6 +85,9 @@ def _run(args: argparse.Namespace) -> int:
         from odv.driver.netft import NetFTConfig
 
         ft_config = NetFTConfig.from_url(args.ft)
+    from odv.driver.mount import SensorMount, load_mount
+
+    mount = load_mount(args.ft_mount) if args.ft_mount else SensorMount()
     from odv.experiments.scenario import load_scenario
     from odv.outdir import check_out_dir
 
@@ -90,7 +100,7 @@ def _run(args: argparse.Namespace) -> int:
                              "(--robot sim runs it on odv's simulated joint servo)")
     if args.robot == "sim":
         return _run_sim(args, scenario, out)
-    return _run_franka(args, scenario, ft_config, out)
+    return _run_franka(args, scenario, ft_config, mount, out)
 
 
 def _params(scenario, deadline: float):
@@ -116,10 +126,10 @@ def _run_sim(args, scenario, out: Path) -> int:
     return _write(out, scenario, res, "sim", {}, {"log.csv": robot.run.log.to_csv()})
 
 
-def _run_franka(args, scenario, ft_config, out: Path) -> int:
+def _run_franka(args, scenario, ft_config, mount, out: Path) -> int:
     from odv.driver.franka import FrankaRobot, RobotError, check_model
     from odv.driver.loop import run_driver
-    from odv.driver.mount import MountedSensor, SensorMount
+    from odv.driver.mount import MountedSensor
     from odv.driver.netft import NetFTClient, SensorSilent
     from odv.experiments.runner import make_cycle
 
@@ -145,9 +155,9 @@ def _run_franka(args, scenario, ft_config, out: Path) -> int:
                          f"{check['position_m'] * 1e3:.1f} mm and {check['rotation_rad']:.3f} "
                          f"rad from odv's E in {scenario.robot.model} (set EE to the sensor "
                          "frame, docs/franka.md)")
-        sensor = MountedSensor(client, SensorMount())
+        sensor = MountedSensor(client, mount)
         if args.dry_run:
-            return _dry_run(args, scenario, client, check)
+            return _dry_run(args, scenario, client, check, mount)
         try:
             res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
                              scenario.supervisor if scenario.supervisor.enabled else None)
@@ -156,12 +166,13 @@ def _run_franka(args, scenario, ft_config, out: Path) -> int:
     finally:
         client.close()
         robot.close()
-    extra = {"model_check": check, "ft_received": client.received, "ft_lost": client.lost,
+    extra = {"ft_mount": dataclasses.asdict(mount), "model_check": check,
+             "ft_received": client.received, "ft_lost": client.lost,
              "ft_out_of_order": client.out_of_order, "ft_bad_status": client.bad_status}
     return _write(out, scenario, res, "franka", extra)
 
 
-def _dry_run(args, scenario, client, check) -> int:
+def _dry_run(args, scenario, client, check, mount) -> int:
     import time
 
     n0, lost0 = client.received, client.lost
@@ -177,6 +188,8 @@ def _dry_run(args, scenario, client, check) -> int:
           f"{check['gravity_max_Nm']:.1f}")
     print(f"  F/T: {rate:.0f} samples/s, {client.lost - lost0} lost, status "
           f"{client.status:#x}, reading {' '.join(f'{x:.2f}' for x in client.wrench)}")
+    print(f"  mount: S at {' '.join(f'{x:g}' for x in mount.p_ES_E)} m from E, rpy "
+          f"{' '.join(f'{x:g}' for x in mount.rpy_ES)} rad, sign {mount.sign:+g}")
     return 0
 
 

@@ -12,7 +12,13 @@ After every step the sensor's reading goes out as an ATI Net F/T would send it
 (odv.driver.netft.NetFTEmulator: the load on the sensor, in counts, with an offset the
 client's tare must remove).
 
-``python -m odv.driver.franky_scene SCENARIO [--set KEY=VALUE ...] [--silence-ft-at T]``
+The sensor's measurement frame S is E, or where ``--ft-mount FILE`` puts it (the file
+``odv run --ft-mount`` takes, odv.driver.mount): MuJoCo's force and torque sensors at a site S
+on the object report the wrench between the object and the hand at S in S's axes, the reading
+of a sensor moved there.
+
+``python -m odv.driver.franky_scene SCENARIO [--set KEY=VALUE ...] [--ft-mount FILE]
+[--silence-ft-at T]``
 serves it and prints one JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T
 stream, SIGUSR2 resumes it; it stops on SIGTERM, SIGINT or when its standard input closes.
 The scenario's robot must be odv's ``fr3`` (the same arm).
@@ -29,6 +35,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from odv.driver.mount import SensorMount, load_mount
 from odv.experiments.scenario import Scenario, load_scenario
 from odv.spatial import quat_from_R
 
@@ -65,8 +72,10 @@ def _fmt(a) -> str:
     return " ".join(f"{float(x):.10g}" for x in np.ravel(a))
 
 
-def build_scene(sim, scenario: Scenario) -> None:
-    """Add the object, its sites and the F/T sensor to franky-sim's scene (before start)."""
+def build_scene(sim, scenario: Scenario, mount: SensorMount | None = None) -> None:
+    """Add the object, its sites and the F/T sensor (at ``mount``'s S, default E) to
+    franky-sim's scene (before start)."""
+    mount = mount or SensorMount()
     obj, hand = scenario.object, None
     for body in sim.worldbody.iter("body"):
         if body.get("name") == "robot0_hand":
@@ -89,21 +98,23 @@ def build_scene(sim, scenario: Scenario) -> None:
     sensor = sim.scene.find("sensor")
     if sensor is None:
         sensor = ET.SubElement(sim.scene, "sensor")
-    ET.SubElement(sensor, "force", name="ft_force", site="E")
-    ET.SubElement(sensor, "torque", name="ft_torque", site="E")
+    ET.SubElement(b, "site", name="S", pos=_fmt(mount.p_ES_E), quat=_fmt(quat_from_R(mount.R_ES)))
+    ET.SubElement(sensor, "force", name="ft_force", site="S")
+    ET.SubElement(sensor, "torque", name="ft_torque", site="S")
 
 
 class _Scene:
     """The operator before each physics step, the F/T sample after it."""
 
     def __init__(self, sim, server, scenario: Scenario, emulator,
-                 silence_at: float | None) -> None:
+                 silence_at: float | None, sign: float = -1.0) -> None:
         import mujoco
 
         from odv.sim.operator import Operator
 
         self.mj, self.server = mujoco, server
         self.sim, self.emulator, self.silence_at = sim, emulator, silence_at
+        self.sign = sign
         m = sim.model
         self.dt = float(m.opt.timestep)
         self.operator = Operator(scenario.operator, self.dt)
@@ -149,12 +160,13 @@ class _Scene:
         s = d.sensordata
         self.F[:3] = s[self.adr_f:self.adr_f + 3]
         self.F[3:] = s[self.adr_n:self.adr_n + 3]
-        # the sensor reports the load on it: minus what the robot applies to the object
-        self.emulator.publish(-self.F)
+        # the robot's push on the object at S in S; a sensor (sign -1) reports the load on it
+        self.emulator.publish(self.sign * self.F)
 
 
 def serve(scenario: Scenario, silence_ft_at: float | None = None,
-          stop: threading.Event | None = None, ready=None, emulators: list | None = None) -> None:
+          stop: threading.Event | None = None, ready=None, emulators: list | None = None,
+          mount: SensorMount | None = None) -> None:
     """Run the scene until ``stop`` is set; ``ready(robot_host, ft_url)`` once it serves;
     the emulator is appended to ``emulators``."""
     from franky_sim import SimulationServer
@@ -172,9 +184,10 @@ def serve(scenario: Scenario, silence_ft_at: float | None = None,
         if emulators is not None:
             emulators.append(emulator)
         robot = sim.add_robot(initial_q=tuple(float(x) for x in q0))
-        build_scene(sim, scenario)
+        mount = mount or SensorMount()
+        build_scene(sim, scenario, mount)
         with SimulationServer(sim) as server:
-            scene = _Scene(sim, server, scenario, emulator, silence_ft_at)
+            scene = _Scene(sim, server, scenario, emulator, silence_ft_at, mount.sign)
             sim.register_pre_step_callback(scene.before)
             sim.register_post_step_callback(scene.after)
             server.run_async()
@@ -189,10 +202,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("scenario")
     ap.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY=VALUE", help="override a scenario value (as odv run)")
+    ap.add_argument("--ft-mount", metavar="FILE", default=None,
+                    help="where the sensor measures (odv run's --ft-mount file; default E)")
     ap.add_argument("--silence-ft-at", type=float, default=None, metavar="T",
                     help="stop the F/T stream at simulated time T (s)")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario, args.overrides)
+    mount = load_mount(args.ft_mount) if args.ft_mount else None
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -208,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     scene_emulator: list = []
     signal.signal(signal.SIGUSR1, lambda *_: scene_emulator and scene_emulator[0].silence())
     signal.signal(signal.SIGUSR2, lambda *_: scene_emulator and scene_emulator[0].resume())
-    serve(scenario, args.silence_ft_at, stop, ready, scene_emulator)
+    serve(scenario, args.silence_ft_at, stop, ready, scene_emulator, mount)
     return 0
 
 
