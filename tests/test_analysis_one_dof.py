@@ -135,6 +135,8 @@ def test_eq12_matches_step_response_of_block_diagram():
 @given(md=st.floats(0.5, 40.0), m=st.floats(5.0, 50.0))
 @example(md=0.625, m=30.0)  # minreal's default tolerance cancelled a pair that was not exact
 @example(md=0.5, m=24.0)
+@example(md=0.5, m=27.0)  # no tolerance separates the tf algebra's pairs: the interconnection's tf
+@example(md=0.8125, m=44.0)
 def test_dob_always_renders_V_damping(md, m):
     r = analyze_continuous(OneDofParams(mass=m, virtual_mass=md))
     assert r["dob"].stable

@@ -396,13 +396,19 @@ def checked_minreal(
 
     # minreal's default tolerance can cancel a pole-zero pair that is close but not exact
     # (m = 30 kg, m_d = 0.625 kg), and too tight a one leaves a pair that does cancel: the
-    # first tolerance whose result keeps the response and only the true modes
+    # first tolerance whose result keeps the response and only the true modes. Where the tf
+    # algebra's split double roots sit closer than a true near-cancellation (m = 27 kg,
+    # m_d = 0.5 kg: a pole at -39.1161 beside a zero at -39.1166), no tolerance separates
+    # them; the interconnection's own transfer function, of its order, has no such pairs.
     why = ""
-    for tol in (None, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-3):
-        red = ct.minreal(raw, tol=tol, verbose=False)
-        why = faithful(red)
-        if not why:
-            return red
+    for source in (raw, None):
+        if source is None:
+            source = ct.ss2tf(sys)
+        for tol in (None, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-3):
+            red = ct.minreal(source, tol=tol, verbose=False)
+            why = faithful(red)
+            if not why:
+                return red
     raise RuntimeError(why)
 
 
