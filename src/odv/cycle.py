@@ -89,7 +89,7 @@ P_SIZE = P_PO + PO.PO_P_SIZE
 (S_F_BA_B_HAT, S_F_A_E_O_HAT, S_F_GA_G, S_P_REF, S_R_REF, S_V_REF, S_A_REF, S_R_OB, S_R_OG,
  S_TMP) = (0, 6, 12, 18, 21, 30, 36, 42, 51, 60)
 S_BAD, S_READY = 66, 67
-S_PO = 68  # the passivity observer's state
+S_PO = 68  # the passivity observer's state (then its n joint rates, at S_SIZE)
 S_SIZE = S_PO + PO.PO_S_SIZE
 
 
@@ -125,11 +125,12 @@ def cycle_step(W, O, RI, q, qd, F):
         stage_hold(W, O, RI, qd)
         return
     _observe(W, O, RI, q, qd, F)
-    _virtual(W, O)
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
-    if Sc[S_PO + PO.PO_S_STOP] != 0.0:  # the passivity observer's safe stop: hold
-        TS.fallback_at_last_good(Pk, Sk, RW, RI, qd, 0)
-        return
+    if Sc[S_PO + PO.PO_S_STOP] == 0.0:
+        _virtual(W, O)
+    if Sc[S_PO + PO.PO_S_STOP] != 0.0:  # the passivity observer's safe stop: the virtual
+        TS.gravity_hold(Pk, Sk, RW, RI, qd, 0, Pc[P_PO + PO.PO_P_STOP_DAMPING])  # model
+        return  # frozen, gravity compensation and the stop's damping
     TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, Sc, S_P_REF, S_R_REF, S_V_REF, S_A_REF, Sc,
                     S_F_A_E_O_HAT, True)
 
@@ -170,6 +171,8 @@ def _observe(W, O, RI, q, qd, F):
     # observer (eq. 19)
     OK.observer_step(Po, So, F, 0, RW, oR, RW[oV], RW[oV + 1], RW[oV + 2], RW[oV + 3],
                      RW[oV + 4], RW[oV + 5])
+    # the passivity observer's energies at the hand port, through the sensor and the drives
+    PO.po_observe(Pc, P_PO, Sc, S_PO, Po, So, Pk, Sk, RW, RI, qd, 0)
     # the estimate at B moved to E in O: f_O = R_OB f_B, n_E = R_OB n_B + p_EB_O x f_O
     Fh = OK.S_FHAT
     rb = S_R_OB
@@ -221,7 +224,7 @@ def _virtual(W, O):
     pg = P_P_EG_E
     Fg = S_F_GA_G
     # the passivity observer at the hand port; its controller damps the VIM's input
-    PO.po_step(Pc, P_PO, Sc, S_PO, Po, So, Sv, VK.S_Y, Sc, Fg)
+    PO.po_control(Pc, P_PO, Sc, S_PO, Pv, Sv, Sc, Fg)
     # virtual model (eqs. 2-10)
     VK.vim_step(Pv, Sv, Sc, Fg)
     # E's reference: the point E fixed in G, r = p_GE_G = -R_EG^T p_EG_E
@@ -291,7 +294,7 @@ class ControlCycle:
         self.passivity = passivity or PO.PassivityParams()
         rho2 = PO.radius_of_gyration_sq(virtual.mass, np.asarray(virtual.inertia_G))
         self.P[P_PO:P_PO + PO.PO_P_SIZE] = self.passivity.pack(rho2, self.dt)
-        self.S = np.zeros(S_SIZE)
+        self.S = np.zeros(S_SIZE + robot.n)
         self._n = robot.n
 
     # ------------------------------------------------------------------ set-up
@@ -441,9 +444,15 @@ class ControlCycle:
 
     @property
     def port_energy(self) -> float:
-        """The passivity observer's energy at the hand port since the reset (J; 0 when it
-        is off)."""
+        """The passivity observer's energy at the hand port since the reset, through the
+        wrist sensor (J; 0 when it is off)."""
         return float(self.S[S_PO + PO.PO_S_E])
+
+    @property
+    def drive_port_energy(self) -> float:
+        """The same through the drives (the arm's energy balance; J; 0 when it is off or
+        with the position interface)."""
+        return float(self.S[S_PO + PO.PO_S_E_DRIVE])
 
     @property
     def passivity_stopped(self) -> bool:

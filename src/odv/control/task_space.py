@@ -759,6 +759,29 @@ def _step(P, S, RW, RI, q, qd, X, F, use_F):
 
 
 @njit(cache=True)
+def gravity_hold(P, S, RW, RI, qd, qdo, rate):
+    """The passivity observer's stop: the gravity torque at the last good configuration (the
+    robot evaluated there at rest) minus ``rate`` (1/s) diag(M) qd, saturated; the position
+    interface holds its last target at rest."""
+    n, r = int(P[P_N]), int(P[P_R])
+    blocks = _s_blocks(n, r)
+    tau, tcmd, mdiag = blocks[0], blocks[1], blocks[10]
+    if P[P_IFACE] != 0.0:
+        qdc = _s_targets(n, r)[1]
+        for k in range(n):
+            S[qdc + k] = 0.0
+            S[tau + k] = 0.0
+        return
+    have = S[S_HAVE_GOOD] != 0.0
+    if have:
+        RK.robot_eval(RI, RW, S, blocks[9], S, blocks[17])
+    oC = RI[RK.I_C]
+    for k in range(n):
+        S[tcmd + k] = (RW[oC + k] if have else 0.0) - rate * S[mdiag + k] * qd[qdo + k]
+    _saturate(P, S, _p_blocks(n, r)[0], tcmd, tau, n)
+
+
+@njit(cache=True)
 def fallback_at_last_good(P, S, RW, RI, qd, qdo):
     """controller_fallback, with the robot evaluated at rest at the last good configuration
     (its gravity torque is what "damp" holds)."""

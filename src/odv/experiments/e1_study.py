@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from odv.experiments.runner import HOLD_AFTER_STOP as HOLD_S
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import Scenario, load_scenario
 from odv.experiments.stability import verdict
@@ -69,9 +70,21 @@ def run_case(sets: tuple[str, ...], m_d: float | None = None, duration: float = 
             "reason": v.reason, "onset_s": v.onset_s, "detection_s": v.detection_s,
             "divergence_time_s": res.divergence_time, "safe_stop_s": res.safe_stop_time,
             "po_detection_s": res.passivity_detection_time,
+            "po_episode_s": res.passivity_episode_time,
+            "po_max_deficit_J": res.passivity_max_deficit,
+            "hold_max_joint_speed": _hold_speed(res),
             "torque_band_ratio": v.torque_band_ratio, "saturation_fraction":
             v.saturation_fraction, "port_power_W": v.port_power_W,
             "run_length_s": v.run_length_s}
+
+
+def _hold_speed(res) -> float | None:
+    """After a safe stop, the largest joint speed over the last half of the hold (rad/s)."""
+    if res.safe_stop_time is None or res.diverged:
+        return None
+    t = res.log["t"]
+    late = t >= 0.5 * (res.safe_stop_time + t[-1])
+    return float(np.abs(res.log.joints("qd")[late]).max()) if late.any() else None
 
 
 def _run_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -119,20 +132,42 @@ def sensitivity_study(duration: float = DURATION, mechanisms=MECHANISMS) -> list
 
 
 def passivity_study(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Every unstable row again with the passivity observer/controller on."""
-    jobs = [dict(r, sets=[*r["sets"], *PASSIVITY], without=r["reason"])
-            for r in rows if not r["stable"]]
+    """Every row again with the passivity observer/controller on: the unstable ones (is each
+    stopped or settled?) and the stable ones (``without`` empty: does it stop any?)."""
+    jobs = [dict(r, sets=[*r["sets"], *PASSIVITY], without=r["reason"]) for r in rows]
     keep = ("study", "virtual_mass_kg", "delay_samples", "estimator", "q_hz",
             "bandwidth_hz", "mechanism", "level", "unit", "duration", "sets", "without")
     return run_jobs([{k: j[k] for k in keep if k in j} for j in jobs])
 
 
+def passivity_only(quick: bool = False) -> dict[str, Any]:
+    """The studies whose cases the passivity study repeats, the passivity study and the E1/E2
+    fidelity with it off and on (what ``python -m odv.experiments.e1_study`` runs)."""
+    duration = 3.0 if quick else DURATION
+    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
+    masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
+    rows = (mass_delay_study(delays, masses, duration)
+            + conditions_study((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
+                               (15.0,) if quick else (5.0, 15.0, 30.0),
+                               (1, 20) if quick else (1, 5, 20), duration)
+            + sensitivity_study(duration, _mechanisms(quick)))
+    return {"passivity": passivity_study(rows), "passivity_fidelity": passivity_fidelity()}
+
+
+def _mechanisms(quick: bool) -> dict[str, tuple[str, tuple[float, ...], str]]:
+    return MECHANISMS if not quick else {k: (u, lv[-1:], t) for k, (u, lv, t) in
+                                         MECHANISMS.items()}
+
+
 def passivity_accepted(row: dict[str, Any]) -> bool:
-    """With the passivity observer on: bounded and not oscillating, or a safe stop within
-    100 ms of its first detection."""
-    if row["safe_stop_s"] is not None and row["po_detection_s"] is not None:
-        return row["bounded"] and row["safe_stop_s"] - row["po_detection_s"] <= 0.1 + 1e-9
-    return row["bounded"] and not row["oscillating"]
+    """With the passivity observer on: bounded (through the hold after a safe stop) and not
+    oscillating, or a safe stop within 100 ms of the observer's first detection."""
+    if not row["bounded"]:
+        return False
+    if row["safe_stop_s"] is not None and row["po_detection_s"] is not None \
+            and row["safe_stop_s"] - row["po_detection_s"] <= 0.1 + 1e-9:
+        return True
+    return not row["oscillating"]
 
 
 def _fidelity_case(name: str, sets: tuple[str, ...]) -> dict[str, Any]:
@@ -205,9 +240,7 @@ def run_all(quick: bool = False) -> dict[str, Any]:
     cond_rows = conditions_study((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
                                  (15.0,) if quick else (5.0, 15.0, 30.0),
                                  (1, 20) if quick else (1, 5, 20), duration)
-    mech = MECHANISMS if not quick else {k: (u, lv[-1:], t) for k, (u, lv, t) in
-                                         MECHANISMS.items()}
-    sens_rows = sensitivity_study(duration, mech)
+    sens_rows = sensitivity_study(duration, _mechanisms(quick))
     po_rows = passivity_study(mass_rows + cond_rows + sens_rows)
     light = tuple(m for m in masses if m < 15.0)
     fidelity = fidelity_study(delays, light, duration)
@@ -336,28 +369,35 @@ def study_markdown(study: dict[str, Any]) -> str:
 
 
 def _passivity_markdown(study: dict[str, Any]) -> list[str]:
-    po = study["passivity"]
+    everything = study["passivity"]
+    po = [r for r in everything if r["without"]]
+    calm = [r for r in everything if not r["without"]]
     ok = [passivity_accepted(r) for r in po]
+    stopped = [r for r in calm if r["safe_stop_s"] is not None]
+    acted = [r for r in calm if r["po_detection_s"] is not None]
     lines = [
         "### The passivity observer and controller at the hand port", "",
-        "Every unstable case above again with `passivity.enabled = true` (docs/passivity.md): "
-        f"{sum(ok)} of {len(po)} are accepted (bounded and not oscillating, or a safe stop "
-        "within 100 ms of the observer's first detection).", "",
-        "| study | case | estimator | without | with the passivity observer | detection | "
-        "stop - detection [ms] |", "|---|---|---|---|---|---|---|"]
+        "Every case above again with `passivity.enabled = true` (docs/passivity.md; one "
+        "configuration for all). Of the unstable ones, "
+        f"{sum(ok)} of {len(po)} are accepted: bounded (through the "
+        f"{HOLD_S:g} s the run goes on holding after a safe stop) and not oscillating, or a "
+        "safe stop within 100 ms of the observer's first detection. Of the "
+        f"{len(calm)} stable ones, the observer acted in {len(acted)} and stopped "
+        f"{len(stopped)}" + (": " + "; ".join(_case(r) + f" {r['estimator']}"
+                                              for r in stopped) if stopped else "") + ".",
+        "",
+        "| study | case | estimator | without | with the passivity observer | first detection "
+        "| stop - detection [ms] | joint speed late in the hold [rad/s] |",
+        "|---|---|---|---|---|---|---|---|"]
     for r, good in zip(po, ok, strict=True):
-        if r["study"] == "mass_delay":
-            case = f"m_d = {r['virtual_mass_kg']:g} kg, delay {r['delay_samples']}"
-        elif r["study"] == "conditions":
-            case = (f"delay {r['delay_samples']}, Q {r['q_hz']:g} Hz, bandwidth "
-                    f"{r['bandwidth_hz']:g} Hz")
-        else:
-            case = f"{r['mechanism']}, {r['unit']} = {r['level']:g}"
         det = f"{r['po_detection_s']:.3f} s" if r["po_detection_s"] is not None else "none"
         gap = (f"{1e3 * (r['safe_stop_s'] - r['po_detection_s']):.0f}"
                if r["safe_stop_s"] is not None and r["po_detection_s"] is not None else "-")
-        lines.append(f"| {r['study']} | {case} | {r['estimator']} | {r['without']} | "
-                     f"{_cell(r)}{'' if good else ' (not accepted)'} | {det} | {gap} |")
+        hold = (f"{r['hold_max_joint_speed']:.2f}" if r.get("hold_max_joint_speed") is not None
+                else "-")
+        lines.append(f"| {r['study']} | {_case(r)} | {r['estimator']} | {r['without']} | "
+                     f"{_cell(r)}{'' if good else ' (not accepted)'} | {det} | {gap} | "
+                     f"{hold} |")
     fid = study["passivity_fidelity"]
     lines += ["", "Rendering fidelity of the stable runs (hand-path nRMS against the ideal "
               "object), passivity observer off and on:", "",
@@ -370,6 +410,15 @@ def _passivity_markdown(study: dict[str, Any]) -> list[str]:
                      f"{100 * change:+.2f} % | "
                      f"{'no' if on['po_detection_s'] is None else 'yes'} |")
     return lines + [""]
+
+
+def _case(r: dict[str, Any]) -> str:
+    if r["study"] == "mass_delay":
+        return f"m_d = {r['virtual_mass_kg']:g} kg, delay {r['delay_samples']}"
+    if r["study"] == "conditions":
+        return (f"delay {r['delay_samples']}, Q {r['q_hz']:g} Hz, bandwidth "
+                f"{r['bandwidth_hz']:g} Hz")
+    return f"{r['mechanism']}, {r['unit']} = {r['level']:g}"
 
 
 #: E1's fidelity: what limits it (label -> overrides); the realistic sensor unless "ideal"
@@ -462,3 +511,28 @@ def fidelity_markdown(fid: dict[str, Any], baseline: list[dict[str, Any]]) -> st
                  "the margin cannot both be met by the filter alone.") + " odv keeps Table "
               "III's Q in E1 (the paper's parameters); set `observer.q_zeta` to use it.", ""]
     return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m odv.experiments.e1_study [--quick] [--out FILE.json]``: the passivity
+    study alone (its section of report.md on stdout, the rows in FILE.json)."""
+    import argparse
+    import json
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m odv.experiments.e1_study",
+                                 description="the passivity study of odv reproduce, alone")
+    ap.add_argument("--quick", action="store_true", help="short runs, small grids")
+    ap.add_argument("--out", default=None, metavar="FILE.json", help="also write the rows")
+    args = ap.parse_args(argv)
+    study = passivity_only(args.quick)
+    if args.out:
+        from odv.config import write_atomic
+
+        write_atomic(args.out, json.dumps(study, indent=1, default=str))
+    sys.stdout.write("\n".join(_passivity_markdown(study)) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

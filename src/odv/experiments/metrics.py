@@ -145,6 +145,8 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
     if result.scenario.passivity.enabled:
         out["passivity"] = {
             "port_energy_J": result.passivity_energy,
+            "port_energy_drives_J": result.passivity_energy_drive,
+            "max_deficit_J": result.passivity_max_deficit,
             "detection_time_s": result.passivity_detection_time,
             "safe_stop_time_s": result.safe_stop_time,
         }

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from odv.control.passivity import PO_S_DETECT_T, PO_S_EPISODE_T
+from odv.control import passivity as PO
 from odv.cycle import S_F_BA_B_HAT, S_P_REF, S_PO, S_R_REF, ControlCycle, ObjectGeometry, cycle_step
 from odv.estimation import kernel as OK
 from odv.experiments.log import RunLog
@@ -48,6 +48,9 @@ REASONS = ("", "non-finite state", "joint speed above {} rad/s", "tracking error
 SAFE_STOP = 5
 #: control periods per call of the compiled loop (tens of ms: Python sees signals between)
 CHUNK = 2000
+#: after the passivity observer's safe stop, the run goes on this long (s) with the cycle
+#: holding (its safe output), so that the result shows whether the stop held the robot
+HOLD_AFTER_STOP = 0.5
 #: wall-clock split of the last run: set-up and compiled loop (s)
 LAST_TIMING: dict[str, float] = {}
 #: the logged columns, in the order of odv.sim.loop.log_period's ``cols``
@@ -83,11 +86,15 @@ class RunResult:
     #: the components of the operator's wrench at B (B's axes at the start) the loop renders:
     #: all six for an arm of six joints or more, (fy, fz, nx) for the paper's planar SCARA
     rendered: tuple[str, ...] = ("fx", "fy", "fz", "nx", "ny", "nz")
-    #: the passivity observer ([passivity] enabled): its energy at the end (J), when it
-    #: detected a deficit beyond its margin (first, or the start of the episode that led to
-    #: the safe stop) and when its safe stop ended the run (s, or None)
+    #: the passivity observer ([passivity] enabled): its port energy at the end through the
+    #: sensor and through the drives (J), its largest deficit (J), when it first detected a
+    #: deficit beyond its margin, when the episode that led to the safe stop began, and when
+    #: the safe stop came (s, or None; the run then goes on HOLD_AFTER_STOP s holding)
     passivity_energy: float = 0.0
+    passivity_energy_drive: float = 0.0
+    passivity_max_deficit: float = 0.0
     passivity_detection_time: float | None = None
+    passivity_episode_time: float | None = None
     safe_stop_time: float | None = None
 
 
@@ -178,12 +185,11 @@ def _cycle_offsets(cycle: ControlCycle) -> np.ndarray:
     velocity targets."""
     O = cycle.O
     k = cycle.controller
-    from odv.control.passivity import PO_S_STOP
     from odv.control.task_space import _s_blocks, _s_targets
 
     qc, qdc, _ = _s_targets(k.n, k.r)
     return np.array([O[1] + S_P_REF, O[1] + S_R_REF, O[1] + S_F_BA_B_HAT, O[3] + OK.S_Y,
-                     O[3] + OK.S_U, O[5] + VK.S_Y, O[1] + S_PO + PO_S_STOP,
+                     O[3] + OK.S_U, O[5] + VK.S_Y, O[1] + S_PO + PO.PO_S_STOP,
                      O[7] + _s_blocks(k.n, k.r)[0], O[7] + qc, O[7] + qdc], dtype=np.int64)
 
 
@@ -268,7 +274,7 @@ class Run:
     def finish(self, code: int) -> RunResult:
         """The result, with the divergence (code), the warnings and the counters."""
         rp, result = self.scenario.run, self.result
-        if code == SAFE_STOP:
+        if code == SAFE_STOP:  # a loop that ends at the stop (run_scenario holds on instead)
             result.safe_stop_time = self.time
         elif code:
             result.diverged = True
@@ -285,9 +291,13 @@ class Run:
             "bad_samples": cyc.bad_samples}
         result.vim_singular_steps = int(cyc.vim.singular_count)
         result.passivity_energy = cyc.port_energy
-        t_detect = float(cyc.S[S_PO + (PO_S_EPISODE_T if cyc.passivity_stopped
-                                        else PO_S_DETECT_T)])
+        result.passivity_energy_drive = cyc.drive_port_energy
+        result.passivity_max_deficit = float(cyc.S[S_PO + PO.PO_S_DEFICIT_MAX])
+        t_detect = float(cyc.S[S_PO + PO.PO_S_DETECT_T])
         result.passivity_detection_time = t_detect if t_detect > 0.0 else None
+        t_episode = float(cyc.S[S_PO + PO.PO_S_EPISODE_T])
+        result.passivity_episode_time = (t_episode if cyc.passivity_stopped and t_episode > 0.0
+                                         else None)
         return result
 
 
@@ -407,13 +417,22 @@ def run_scenario(
     chunk = min(CHUNK, max(1, steps // 100) if progress is not None else steps)
     k, code = 0, 0
     t_loop = time.perf_counter()
+    CO = run.CO
     while k < steps and code == 0:
         k_end = min(steps, k + chunk)
         k, code = run_loop(*arrays, d.qpos, d.qvel, d.qfrc_bias, d.ctrl, d.site_xpos,
                            d.site_xmat, d.xipos, d.xfrc_applied, d.sensordata, d.warning.number,
-                           run.scratch, cyc.W, cyc.O, cyc.robot.RI, run.CO, cyc.vim.P,
+                           run.scratch, cyc.W, cyc.O, cyc.robot.RI, CO, cyc.vim.P,
                            cyc.vim.S, run.log.data, run.cols, every, k, k_end)
         run.log.n = (k + every - 1) // every
+        if code == SAFE_STOP and run.result.safe_stop_time is None:
+            # the stop: hold for HOLD_AFTER_STOP s more (the stop flag no longer ends the run)
+            run.result.safe_stop_time = run.time
+            steps = min(steps, k + int(round(HOLD_AFTER_STOP / scenario.run.control_dt)))
+            run.FP[SL.F_MAX_ERR] = np.inf  # no reference to track: speeds and finiteness
+            CO = CO.copy()
+            CO[6] = -1
+            code = 0
         if progress is not None and code == 0 and k % chunk == 0:
             progress(k / steps)
     LAST_TIMING.update(setup_s=t_loop - t_start, loop_s=time.perf_counter() - t_loop)
