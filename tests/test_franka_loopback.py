@@ -276,19 +276,17 @@ def _scheduling():
     return os.sched_getscheduler(0), os.sched_getparam(0)
 
 
-def test_the_robot_leaves_the_threads_scheduling_as_it_was(scene):
-    """libfranka raises its caller to SCHED_FIFO 99 with real time ignored too; a robot without
-    real time leaves the thread, and the processes it starts later, at their own policy."""
+def test_a_closed_robot_leaves_the_threads_scheduling_as_it_was(scene):
+    """libfranka raises its caller to SCHED_FIFO 99 for the session, with real time ignored
+    too; once the robot is closed, the thread and the processes it starts are at their own
+    policy again."""
     before = _scheduling()
     robot = FrankaRobot(scene["robot"], realtime=False)
-    try:
-        assert _scheduling() == before
-        child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
-                               capture_output=True, text=True, timeout=60, check=True)
-        assert int(child.stdout) == before[0]
-    finally:
-        robot.close()
+    robot.close()
     assert _scheduling() == before
+    child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                           capture_output=True, text=True, timeout=60, check=True)
+    assert int(child.stdout) == before[0]
 
 
 def test_wrong_protocol_version_is_one_line():

@@ -21,11 +21,11 @@ Errors become one-line :class:`RobotError` messages (unreachable, protocol versi
 reflex or a broken stream during the run).
 
 Scheduling: libfranka's ``Robot(host, config)`` raises the calling thread to SCHED_FIFO 99
-whenever it can, with ``RealtimeConfig.kIgnore`` too (which only ignores a failure to do
-so), and never lowers it. Threads and processes started from that thread afterwards inherit
-it, and busy real-time work starves the machine (a Dask worker, a test suite). The adapter
-gives the thread its own policy back: at once when real time is not wanted, at ``close()``
-when it is (the priority belongs to the robot's session, not to the rest of the program).
+whenever it may (``RealtimeConfig.kIgnore`` only ignores a failure to do so) and never
+lowers it. The priority belongs to the robot's session: ``close()`` gives the thread its
+own policy back, so that the threads and processes it starts afterwards (a Dask worker, a
+test suite's next tests) do not inherit real-time priority, whose busy work starves the
+machine.
 """
 
 from __future__ import annotations
@@ -118,8 +118,6 @@ class FrankaRobot:
                 raise RobotError(f"robot {host}: wrong libfranka protocol version ({msg})") \
                     from None
             raise RobotError(f"robot {host}: {msg}") from None
-        if not realtime:
-            self._sched.restore()
         self.host = host
         self._plf = plf
         self._ctl: Any = None
