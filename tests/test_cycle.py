@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from odv.cycle import ControlCycle, ObjectGeometry, cycle_step
+from odv.cycle import ControlCycle, ObjectGeometry, cycle_entry, cycle_step
 from odv.errors import ParameterError
 from odv.experiments.runner import make_cycle
 from odv.experiments.scenario import load_scenario
@@ -59,16 +59,20 @@ def test_wrong_shapes_are_a_value_error_naming_the_argument(q, qd, F, name):
 def test_any_dtype_is_converted_once_never_compiled_in_step():
     ref = _scara().step(Q_SCARA, np.zeros(3), F_SCARA)
     n_sig = len(cycle_step.signatures)
+    readonly = Q_SCARA.copy()
+    readonly.setflags(write=False)
     for q, qd, F in [
         (list(Q_SCARA), [0, 0, 0], tuple(F_SCARA)),
         (np.repeat(Q_SCARA, 2)[::2], np.zeros(6)[::2], np.repeat(F_SCARA, 2)[::2]),
         (Q_SCARA, np.zeros(3, dtype=np.int8), F_SCARA),
+        (readonly, np.zeros(3, dtype=">f8"), np.asfortranarray(F_SCARA)),
     ]:
         np.testing.assert_array_equal(_scara().step(q, qd, F), ref)
     q32 = Q_SCARA.astype(np.float32)
     np.testing.assert_array_equal(_scara().step(q32, np.zeros(3), F_SCARA),
                                   _scara().step(q32.astype(np.float64), np.zeros(3), F_SCARA))
     assert len(cycle_step.signatures) == n_sig  # nothing new was compiled
+    assert len(cycle_entry.signatures) == 1  # the one version step() calls
 
 
 bad = st.sampled_from([np.nan, np.inf, -np.inf, 1e308, -1e300, 2e5])

@@ -15,7 +15,11 @@ compiled call on those arrays (the same kernels the blocks' own ``step`` methods
 cycle costs a few microseconds from Python.
 
 At the boundary (:meth:`ControlCycle.step`): any array-like of the right shape is taken,
-converted once to float64; a wrong shape is a ``ValueError`` naming the argument. A sample
+converted once to float64; a wrong shape is a ``ValueError`` naming the argument. Three
+float64 vectors of the right lengths go straight into one compiled call (:func:`cycle_entry`,
+which checks the lengths before it reads anything); it exists in one version only, for
+float64 contiguous vectors, so another dtype or layout is converted first and never compiled
+inside ``step()``. A sample
 that is not finite or is absurd (|q| > ``MAX_ABS_Q`` rad, |qd| > ``MAX_ABS_QD`` rad/s, a
 wrench component above ``MAX_ABS_WRENCH``) is not used: the observer and the virtual model
 hold, the controller gives its safe output (odv.control.task_space.controller_fallback) and
@@ -26,9 +30,10 @@ the robot's limits.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
@@ -133,6 +138,40 @@ def cycle_step(W, O, RI, q, qd, F):
         return  # frozen, gravity compensation and the stop's damping
     TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, Sc, S_P_REF, S_R_REF, S_V_REF, S_A_REF, Sc,
                     S_F_A_E_O_HAT, True)
+
+
+@njit(cache=True)
+def cycle_entry(W, O, RI, q, qd, F):
+    """:func:`cycle_step` after checking the inputs' lengths (n, n, 6): returns 0, or the
+    position (1, 2, 3) of the first argument of a wrong length (nothing is then run)."""
+    n = RI[RK.I_N]
+    if q.shape[0] != n:
+        return 1
+    if qd.shape[0] != n:
+        return 2
+    if F.shape[0] != 6:
+        return 3
+    cycle_step(W, O, RI, q, qd, F)
+    return 0
+
+
+def _bind_entry(W, O, RI) -> functools.partial:
+    """:func:`cycle_entry` with the workspace bound. Its one version (float64 contiguous
+    vectors) is loaded, or compiled, on the first call here, and compiling any other is then
+    disabled: a call with another type is a TypeError, never a compile."""
+    if not cycle_entry.signatures:
+        v = np.zeros(1)
+        cycle_entry.compile((typeof(W), typeof(O), typeof(RI), typeof(v), typeof(v), typeof(v)))
+        cycle_entry.disable_compile()
+    return functools.partial(cycle_entry, W, O, RI)
+
+
+def _writable(a: Array) -> Array:
+    return a if a.flags.writeable else a.copy()
+
+
+def _not_ready(q, qd, F) -> int:  # noqa: ANN001 - ControlCycle.step before reset()
+    raise RuntimeError("ControlCycle.reset() must be called before step()")
 
 
 @njit(cache=True)
@@ -296,6 +335,7 @@ class ControlCycle:
         self.P[P_PO:P_PO + PO.PO_P_SIZE] = self.passivity.pack(rho2, self.dt)
         self.S = np.zeros(S_SIZE + robot.n)
         self._n = robot.n
+        self._entry = _not_ready  # the compiled cycle on the workspace, bound by reset()
 
     # ------------------------------------------------------------------ set-up
     def reset(self, q: ArrayLike, F_m_E: ArrayLike) -> None:
@@ -339,6 +379,7 @@ class ControlCycle:
             setattr(o, a, W[lo:hi])
         self.W, self.O = W, O
         self.O.setflags(write=False)
+        self._entry = _bind_entry(W, O, self.robot.RI)
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
         qc, qdc, _ = TS._s_targets(k.n, k.r)
         self._q_cmd, self._qd_cmd = k.S[qc:qc + k.n], k.S[qdc:qdc + k.n]
@@ -346,22 +387,22 @@ class ControlCycle:
     # ------------------------------------------------------------------ hot path
     def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike) -> Array:
         """One period; returns the joint torques (N m) as a new array."""
-        if self.S[S_READY] == 0.0:
-            raise RuntimeError("ControlCycle.reset() must be called before step()")
-        n = self._n
-        try:
-            q = np.ascontiguousarray(q_meas, dtype=np.float64)
-            qd = np.ascontiguousarray(qd_meas, dtype=np.float64)
-            F = np.ascontiguousarray(F_m_E_meas, dtype=np.float64)
-            ok = q.shape == (n,) and qd.shape == (n,) and F.shape == (6,)
-        except (TypeError, ValueError, OverflowError):
-            ok = False
-        if not ok:  # the error names the argument
-            q = float_array("q_meas", q_meas, (n,))
-            qd = float_array("qd_meas", qd_meas, (n,))
-            F = float_array("F_m_E_meas", F_m_E_meas, (6,))
-        cycle_step(self.W, self.O, self.robot.RI, q, qd, F)
+        try:  # float64 contiguous vectors: one compiled call, which checks their lengths
+            bad = self._entry(q_meas, qd_meas, F_m_E_meas)
+        except TypeError:  # anything else: converted once (or refused), then the same call
+            bad = self._entry(*self._converted(q_meas, qd_meas, F_m_E_meas))
+        if bad:
+            self._converted(q_meas, qd_meas, F_m_E_meas)  # raises, naming the argument
         return self._tau.copy()
+
+    def _converted(self, q_meas: ArrayLike, qd_meas: ArrayLike,
+                   F_m_E_meas: ArrayLike) -> tuple[Array, Array, Array]:
+        """The inputs as writable float64 contiguous vectors; a ValueError naming the first
+        one of a wrong shape or not numeric."""
+        n = self._n
+        return (_writable(float_array("q_meas", q_meas, (n,))),
+                _writable(float_array("qd_meas", qd_meas, (n,))),
+                _writable(float_array("F_m_E_meas", F_m_E_meas, (6,))))
 
     # ------------------------------------------------------------------ blocks
     @property
