@@ -99,9 +99,18 @@ def discretise(G: Filter, dt: float, method: str = "foh") -> tuple[Array, Array]
     num_s, den_s = _coeffs(G)
     if method == "fit":
         return _discretise_fit(num_s, den_s, dt)
+    num, den = _sampled(tuple(num_s.tolist()), tuple(den_s.tolist()), float(dt), method)
+    return num.copy(), den.copy()
+
+
+@lru_cache(maxsize=256)
+def _sampled(num_s: tuple[float, ...], den_s: tuple[float, ...], dt: float, method: str
+             ) -> tuple[Array, Array]:
+    """:func:`discretise` by scipy, once per filter in a process (an observer samples the
+    same few filters on its twelve channels)."""
     from scipy.signal import cont2discrete  # scipy.signal takes ~0.5 s to import
 
-    numd, dend, _ = cont2discrete((num_s, den_s), dt, method=method)
+    numd, dend, _ = cont2discrete((np.array(num_s), np.array(den_s)), dt, method=method)
     num = np.trim_zeros(np.atleast_1d(np.asarray(numd, dtype=float)).ravel(), "f")
     den = np.trim_zeros(np.atleast_1d(np.asarray(dend, dtype=float)).ravel(), "f")
     if den.size > 3 or num.size > den.size:
@@ -111,6 +120,8 @@ def discretise(G: Filter, dt: float, method: str = "foh") -> tuple[Array, Array]
     num, den = num / den[0], den / den[0]
     out_n, out_d = np.zeros(3), np.zeros(3)
     out_n[: num.size], out_d[: den.size] = num, den
+    out_n.setflags(write=False)
+    out_d.setflags(write=False)
     return out_n, out_d
 
 
