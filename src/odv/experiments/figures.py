@@ -25,11 +25,22 @@ def _pyplot() -> Any:
     return plt
 
 
-def _png(plt: Any, fig: Any) -> bytes:
-    fig.tight_layout()
+def _figure(figsize: tuple[float, float], **margins: float) -> Any:
+    """A figure on matplotlib's Agg canvas (no pyplot, no global state) with fixed margins
+    (fractions of the figure, as ``subplots_adjust`` takes them): a fixed layout costs nothing
+    where the tight layout (without ``margins``) measures every text first."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout=None if margins else "tight")
+    if margins:
+        fig.subplots_adjust(**margins)
+    return fig
+
+
+def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
+    # zlib level 1: 4x faster to encode than the default level 6, files about 1.3x larger
+    fig.savefig(buf, format="png", dpi=110, pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 
@@ -50,14 +61,13 @@ def fig12_png(result: RunResult) -> bytes:
     true f_Ba and the true f_Ba through the observer's Q filter (what an exact observer would
     output); below, the errors against that filtered truth, with their RMS; at the bottom the
     inertial force m z_ddot_B that the DOB adds to the sensor."""
-    plt = _pyplot()
     log = result.log
     t = log["t"]
     m = result.scenario.observer.mass
     q_true = filtered_truth(result, "fz")
     sensor, hat = -log["F_Bm_bar_B_fz"], log["F_Ba_B_hat_fz"]
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True,
-                                     gridspec_kw={"height_ratios": [2.2, 1.4, 1.2]})
+    fig = _figure((8, 8.5), left=0.1, right=0.97, top=0.955, bottom=0.06, hspace=0.12)
+    a1, a2, a3 = fig.subplots(3, 1, sharex=True, height_ratios=[2.2, 1.4, 1.2])
     a1.plot(t, log["F_Ba_B_true_fz"], color="0.65", lw=3.5, label=r"${}^B f_{Baz}$ true")
     a1.plot(t, q_true, color="k", lw=1.6, label=r"$Q\,{}^B f_{Baz}$: the truth through Q")
     a1.plot(t, sensor, color="tab:orange", lw=1, label=r"$-{}^B\bar f_{Bmz}$ (sensor alone)")
@@ -65,7 +75,7 @@ def fig12_png(result: RunResult) -> bytes:
             label=r"${}^B\hat f_{Baz}$ (" + result.scenario.observer.method.upper() + ")")
     a1.set_ylabel("force along $Z_B$ [N]")
     a1.legend(loc="upper right", fontsize=8, ncol=2)
-    a1.set_title(_label(result))
+    a1.set_title(_label(result), y=1.0)  # placed, not measured against the ticks
     ref = _rms(log["F_Ba_B_true_fz"])
     for y, color, name in ((sensor - q_true, "tab:orange", r"$-{}^B\bar f_{Bmz}$"),
                            (hat - q_true, "tab:blue", r"${}^B\hat f_{Baz}$")):
@@ -83,24 +93,24 @@ def fig12_png(result: RunResult) -> bytes:
     a3.legend(loc="upper right", fontsize=8)
     for a in (a1, a2, a3):
         a.grid(alpha=0.3)
-    return _png(plt, fig)
+    return _png(fig)
 
 
 def fig13_png(result: RunResult) -> bytes:
     """Fig. 13: ^H f_hat_ay, ^H f_hat_az, ^H n_hat_ax with the truth (E2)."""
-    plt = _pyplot()
     log = result.log
     t = log["t"]
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig = _figure((8, 7), left=0.1, right=0.97, top=0.945, bottom=0.07, hspace=0.12)
+    axes = fig.subplots(3, 1, sharex=True)
     for ax, c, unit in zip(axes, ("fy", "fz", "nx"), ("N", "N", "N m"), strict=True):
         ax.plot(t, log[f"F_a_H_hat_{c}"], color="tab:blue", label=f"$^H\\hat {c[0]}_{{a{c[1]}}}$")
         ax.plot(t, log[f"F_a_H_true_{c}"], "k--", lw=1, label="true")
         ax.set_ylabel(f"[{unit}]")
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].set_title(_label(result))
+    axes[0].set_title(_label(result), y=1.0)
     axes[-1].set_xlabel("t [s]")
-    return _png(plt, fig)
+    return _png(fig)
 
 
 def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
@@ -109,10 +119,10 @@ def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
     operator should feel; bottom); right, the heading phi_E with its reference and the ideal
     object's, and the hand's distance from its ideal path (mm) and heading difference (mrad)
     over time."""
-    plt = _pyplot()
     log = result.log
     t = log["t"]
-    fig = plt.figure(figsize=(12, 7))
+    fig = _figure((12, 7), left=0.065, right=0.985, top=0.92, bottom=0.075, wspace=0.22,
+                  hspace=0.2)
     gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.25])
     a0 = fig.add_subplot(gs[0, 0])
     a1 = fig.add_subplot(gs[1, 0])
@@ -148,7 +158,7 @@ def fig14_png(result: RunResult, ideal: IdealResult | None = None) -> bytes:
     for a in (a0, a1, a2, a3):
         a.grid(alpha=0.3)
     fig.suptitle(_label(result))
-    return _png(plt, fig)
+    return _png(fig)
 
 
 def is_planar(result: RunResult) -> bool:
@@ -161,10 +171,10 @@ def estimate_3d_png(result: RunResult) -> bytes:
     wrench (pale), the true wrench through the observer's Q filter (black: what an exact
     observer would output) and the estimate (blue, beneath), with the RMS of the estimate
     minus the filtered truth."""
-    plt = _pyplot()
     log = result.log
     t = log["t"]
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    fig = _figure((12, 6))
+    axes = fig.subplots(2, 3, sharex=True)
     for ax, c in zip(axes.ravel(), ("fx", "fy", "fz", "nx", "ny", "nz"), strict=True):
         q_true, hat = filtered_truth(result, c), log[f"F_Ba_B_hat_{c}"]
         ax.plot(t, hat, color="tab:blue", lw=0.6, alpha=0.7, label="estimate")
@@ -179,7 +189,7 @@ def estimate_3d_png(result: RunResult) -> bytes:
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(_label(result) + ": the operator's wrench at B, in B")
-    return _png(plt, fig)
+    return _png(fig)
 
 
 def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -> bytes:
@@ -187,8 +197,8 @@ def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -
     H's displacement from its start along X_O, Y_O, Z_O (mm, above) and the angle H has
     turned since the start (deg, below). ``runs``: (label, line style, trace) with a trace a
     dict of ``t`` (s), ``p_H`` (n x 3, m) and ``turn`` (rad); ``ideal`` a trace too."""
-    plt = _pyplot()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    fig = _figure((8.0, 6.0))
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     p0 = ideal["p_H"][0]
     for i, (axis, c) in enumerate(zip("XYZ", ("tab:blue", "tab:orange", "tab:green"),
                                       strict=True)):
@@ -210,7 +220,7 @@ def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -
     for a in (a1, a2):
         a.grid(alpha=0.3)
     fig.suptitle(title)
-    return _png(plt, fig)
+    return _png(fig)
 
 
 def hand_traces(result: RunResult, ideal: IdealResult, every: int = 1) -> tuple[dict, dict]:
