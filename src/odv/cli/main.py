@@ -10,6 +10,7 @@ supervisor stopped it (one line with the reason; metrics.json's ``outcome`` says
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 from collections.abc import Sequence
@@ -82,6 +83,11 @@ def _raise_interrupted(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit status (see the module's docstring)."""
     previous = _handle_signals()
+    # A command imports about a million objects (numba, MuJoCo, scipy, matplotlib) and makes
+    # few reference cycles: at Python's default (a collection every 700 allocations) the
+    # collector scanned them some 600 times, 0.4 s of an `odv simulate`; every 10,000: 40 times
+    thresholds = gc.get_threshold()
+    gc.set_threshold(10_000, 10, 10)
     try:
         return _main(argv)
     except KeyboardInterrupt as exc:
@@ -89,6 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"odv: stopped by {signal.Signals(signum).name}", file=sys.stderr)
         return 128 + signum
     finally:
+        gc.set_threshold(*thresholds)
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 
