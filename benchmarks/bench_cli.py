@@ -7,6 +7,10 @@
 * ``odv reproduce --out DIR`` (the main job; about a minute): only when ODV_BENCH_SUITE is not
   1 (``make bench`` sets it) or with ``--reproduce``; target <= 60 s on 2 cores.
 
+Installed as ``make`` installs (``odv compile``: the kernels compiled into numba's cache and
+the modules' bytecode written); the benchmark writes the bytecode again first, in case a
+source changed since.
+
 ``python benchmarks/bench_cli.py [--runs 5] [--reproduce] [--reproduce-runs 3]``; writes
 results/bench/cli.json.
 """
@@ -58,6 +62,8 @@ def main(argv: list[str] | None = None) -> dict:
     do_reproduce = args.reproduce or os.environ.get("ODV_BENCH_SUITE") != "1"
     py = sys.executable
     odv = [py, "-m", "odv"]
+    subprocess.run([py, "-c", "from odv.compiled import byte_compile; byte_compile()"],
+                   check=True)
 
     out: dict = {"cpus": os.cpu_count(), "targets_s": TARGETS}
     out["python_pass"] = _summary(_runs(lambda _: [py, "-c", "pass"], args.runs))

@@ -6,7 +6,8 @@ cut short (a full disk, a killed process) makes numba fail when it loads it:
 :func:`check_cache` finds such files and removes them with a warning, so that the kernels are
 compiled again instead. :func:`warm_up` compiles (or loads) every kernel a run uses, with
 progress: ``odv compile``, which ``make`` runs after installing, so that the first run after a
-fresh install does not pay the compilation.
+fresh install does not pay the compilation. It also writes the bytecode of odv's modules
+(:func:`byte_compile`), as ``pip install`` does for a regular install.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["check_cache", "warm_up", "cache_files", "ensure_fresh_cache", "guard_cache"]
+__all__ = ["byte_compile", "check_cache", "warm_up", "cache_files", "ensure_fresh_cache",
+           "guard_cache"]
 
 
 def guard_cache() -> None:
@@ -192,8 +194,19 @@ def warm_up(progress: Callable[[str, float], None] | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def byte_compile() -> bool:
+    """Write the bytecode of odv's modules into their ``__pycache__`` (whether they all were
+    written). An editable install run with PYTHONDONTWRITEBYTECODE set never writes it, and
+    then compiles every module's source at every start (about 0.1 s for ``import odv.cycle``,
+    0.2 s for ``odv simulate``); Python reads bytecode whatever that variable says."""
+    import compileall
+
+    return bool(compileall.compile_dir(Path(__file__).parent, quiet=2))
+
+
 def main() -> int:  # odv compile
     check_cache()
+    byte_compile()
     t0 = time.perf_counter()
 
     def show(label: str, frac: float) -> None:
