@@ -1,8 +1,9 @@
 """One control cycle (robot model + observer + virtual model + controller) called from Python
-as a robot driver would (odv.cycle.ControlCycle.step: input checks and conversion, one
-compiled call, the torque copied out), on the SCARA and on the 7-joint arm; the same cycle
-in a compiled loop (no Python per cycle); and the start-up: compiling everything into an
-empty cache (odv compile) against loading the cache.
+as a robot driver would (odv.cycle.ControlCycle.step: one compiled call that checks the
+inputs, the torque copied out), on the SCARA and on the 7-joint arm; the same cycle in a
+compiled loop (no Python per cycle); a compiled call that does nothing with the same
+arguments (what a call from Python costs at least); and the start-up: compiling everything
+into an empty cache (odv compile) against loading the cache.
 
 Targets: SCARA median <= 2 us; 7-joint median <= 10 us and p99.9 <= 50 us.
 """
@@ -96,6 +97,28 @@ def _kernel_loop_us(cycle, q, qd, F, n: int) -> float:
     return best
 
 
+def _call_cost_us(cycle, q, qd, F, n: int) -> float:
+    """Median cost from Python of a compiled call that does nothing with the same six
+    arguments as the cycle's (numba types each argument): the floor of any cycle from
+    Python."""
+    from numba import njit
+
+    @njit
+    def noop(W, O, RI, a, b, c):
+        return 0
+
+    ts = np.empty(n)
+    pc = time.perf_counter_ns
+    W, O, RI = cycle.W, cycle.O, cycle.robot.RI
+    for k in range(n):
+        i = k % len(q)
+        a, b, c = q[i], qd[i], F[i]
+        t0 = pc()
+        noop(W, O, RI, a, b, c)
+        ts[k] = pc() - t0
+    return float(np.median(ts[WARM:])) / 1e3
+
+
 def stats(t):
     return {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
             "p99.9_us": float(np.percentile(t, 99.9)), "max_us": float(t.max()),
@@ -115,6 +138,7 @@ def main() -> dict:
         cycle.reset(q0, F[0])
         out[label] = stats(_time_cycle(cycle, q, qd, F, N_FAST))
         out[label]["compiled_loop_us"] = _kernel_loop_us(cycle, q, qd, F, 20_000)
+        out[label]["call_floor_us"] = _call_cost_us(cycle, q, qd, F, 50_000)
     with tempfile.TemporaryDirectory() as cache:
         imp_cold, compile_s = _startup(cache)  # empty cache: numba compiles and stores
         imp_warm, load_s = _startup(cache)  # second process: loads the cached machine code
@@ -123,12 +147,13 @@ def main() -> dict:
     out["meets_target"] = {"scara": sc["median_us"] <= 2.0,
                            "arm": arm["median_us"] <= 10.0 and arm["p99.9_us"] <= 50.0}
     print("| cycle, from Python | n | median [us] | p99 [us] | p99.9 [us] | max [us] | "
-          "in a compiled loop [us] |")
-    print("|---|---|---|---|---|---|---|")
+          "in a compiled loop [us] | a no-op compiled call of the same arguments [us] |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in ("scara", "panda (7 joints)"):
         s = out[name]
         print(f"| {name} | {s['n']} | {s['median_us']:.2f} | {s['p99_us']:.2f} | "
-              f"{s['p99.9_us']:.2f} | {s['max_us']:.1f} | {s['compiled_loop_us']:.2f} |")
+              f"{s['p99.9_us']:.2f} | {s['max_us']:.1f} | {s['compiled_loop_us']:.2f} | "
+              f"{s['call_floor_us']:.2f} |")
     print(f"targets: SCARA median <= 2 us: {'met' if out['meets_target']['scara'] else 'NOT met'}"
           f"; 7-joint median <= 10 us and p99.9 <= 50 us: "
           f"{'met' if out['meets_target']['arm'] else 'NOT met'}")
