@@ -30,27 +30,30 @@ from pathlib import Path
 TARGETS = {"import_odv_cycle_s": 0.5, "simulate_E2_s": 2.0, "reproduce_s": 60.0}
 
 
-def _wall(cmd: list[str]) -> float:
+def _wall(cmd: list[str], cpu: list[float] | None = None) -> float:
+    """Wall time of cmd; its CPU time (user + system) appended to ``cpu``."""
+    r0 = os.times()
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    r1 = os.times()
     if p.returncode:
         raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    if cpu is not None:
+        cpu.append(r1.children_user - r0.children_user + r1.children_system
+                   - r0.children_system)
     return dt
 
 
-def _runs(make_cmd, n: int) -> list[float]:
+def _runs(make_cmd, n: int) -> dict:
     """n runs of make_cmd(out_dir), each into a new empty directory."""
-    times = []
+    times: list[float] = []
+    cpu: list[float] = []
     for _ in range(n):
         with tempfile.TemporaryDirectory() as out:
-            times.append(_wall(make_cmd(out)))
-    return times
-
-
-def _summary(times: list[float]) -> dict:
+            times.append(_wall(make_cmd(out), cpu))
     return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
-            "runs_s": times}
+            "runs_s": times, "cpu_median_s": statistics.median(cpu)}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -66,15 +69,15 @@ def main(argv: list[str] | None = None) -> dict:
                    check=True)
 
     out: dict = {"cpus": os.cpu_count(), "targets_s": TARGETS}
-    out["python_pass"] = _summary(_runs(lambda _: [py, "-c", "pass"], args.runs))
-    out["import_odv_cycle"] = _summary(_runs(lambda _: [py, "-c", "import odv.cycle"],
+    out["python_pass"] = (_runs(lambda _: [py, "-c", "pass"], args.runs))
+    out["import_odv_cycle"] = (_runs(lambda _: [py, "-c", "import odv.cycle"],
                                              args.runs))
     with tempfile.TemporaryDirectory() as warm:  # the numba cache loaded (or compiled) once
         out["simulate_E2_first_run_s"] = _wall(odv + ["simulate", "E2", "--out", warm])
-    out["simulate_E2"] = _summary(_runs(lambda d: odv + ["simulate", "E2", "--out", d],
+    out["simulate_E2"] = (_runs(lambda d: odv + ["simulate", "E2", "--out", d],
                                         args.runs))
     if do_reproduce:
-        out["reproduce"] = _summary(_runs(lambda d: odv + ["reproduce", "--out", d],
+        out["reproduce"] = (_runs(lambda d: odv + ["reproduce", "--out", d],
                                           args.reproduce_runs))
     met = {"import_odv_cycle_s": out["import_odv_cycle"]["median_s"]
            <= TARGETS["import_odv_cycle_s"],
@@ -83,8 +86,9 @@ def main(argv: list[str] | None = None) -> dict:
         met["reproduce_s"] = out["reproduce"]["median_s"] <= TARGETS["reproduce_s"]
     out["target_met"] = met
 
-    print("| command (fresh process) | runs | median [s] | min [s] | max [s] | target |")
-    print("|---|---|---|---|---|---|")
+    print("| command (fresh process) | runs | median [s] | min [s] | max [s] | CPU, median [s] "
+          "| target |")
+    print("|---|---|---|---|---|---|---|")
     rows = [("python -c pass", "python_pass", None),
             ('python -c "import odv.cycle"', "import_odv_cycle", "import_odv_cycle_s"),
             ("odv simulate E2 --out DIR (cache warm)", "simulate_E2", "simulate_E2_s")]
@@ -95,11 +99,14 @@ def main(argv: list[str] | None = None) -> dict:
         target = "" if tkey is None else \
             f"<= {TARGETS[tkey]:g} s: {'met' if met[tkey] else 'NOT met'}"
         print(f"| {label} | {len(s['runs_s'])} | {s['median_s']:.2f} | {s['min_s']:.2f} | "
-              f"{s['max_s']:.2f} | {target} |")
+              f"{s['max_s']:.2f} | {s['cpu_median_s']:.2f} | {target} |")
     print(f"odv simulate E2, first run of this benchmark (untimed warm-up): "
           f"{out['simulate_E2_first_run_s']:.2f} s; {out['cpus']} CPUs")
     if not do_reproduce:
         print("odv reproduce not timed (ODV_BENCH_SUITE=1; run with --reproduce)")
+    print(f"load average {os.getloadavg()[0]:.1f} on {out['cpus']} CPUs (the targets are wall "
+          "times; the CPU time, user + system, is what the command needs of one core, less "
+          "sensitive to other jobs than its wall time)")
     path = Path("results/bench/cli.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")
