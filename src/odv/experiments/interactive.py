@@ -140,6 +140,21 @@ def view(scenario: Scenario, seconds: float | None = None, script: ScriptedDrag 
 def _session(loop: HandLoop, seconds: float | None, script: ScriptedDrag | None,
              screenshot: str | None, realtime: bool) -> str:
     """One viewer window on the loop's current run: "reset" when Delete was pressed."""
+    import threading
+
+    # The viewer renders on a daemon thread that closing only asks to stop: left running,
+    # it swaps buffers on a window GLFW's exit handler is destroying (GLXBadDrawable, and
+    # Xlib's exit from that thread deadlocks the interpreter's shutdown). Join it.
+    before = set(threading.enumerate())
+    try:
+        return _window(loop, seconds, script, screenshot, realtime)
+    finally:
+        for thread in set(threading.enumerate()) - before:
+            thread.join(timeout=10.0)
+
+
+def _window(loop: HandLoop, seconds: float | None, script: ScriptedDrag | None,
+            screenshot: str | None, realtime: bool) -> str:
     import mujoco.viewer
 
     sc = loop.scenario
