@@ -197,18 +197,25 @@ def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -
     H's displacement from its start along X_O, Y_O, Z_O (mm, above) and the angle H has
     turned since the start (deg, below). ``runs``: (label, line style, trace) with a trace a
     dict of ``t`` (s), ``p_H`` (n x 3, m) and ``turn`` (rad); ``ideal`` a trace too."""
-    fig = _figure((8.0, 6.0))
+    from matplotlib.lines import Line2D
+
+    fig = _figure((9.5, 6.0))
     a1, a2 = fig.subplots(2, 1, sharex=True)
     p0 = ideal["p_H"][0]
-    for i, (axis, c) in enumerate(zip("XYZ", ("tab:blue", "tab:orange", "tab:green"),
-                                      strict=True)):
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    for i, c in enumerate(colours):
         a1.plot(ideal["t"], 1e3 * (ideal["p_H"][:, i] - p0[i]), "-", color=c, lw=2.5,
-                alpha=0.35, label=f"ideal object, along {axis}_O")
-        for label, style, tr in runs:
-            a1.plot(tr["t"], 1e3 * (tr["p_H"][:, i] - p0[i]), style, color=c, lw=1.0,
-                    label=f"{label}, along {axis}_O")
+                alpha=0.35)
+        for _, style, tr in runs:
+            a1.plot(tr["t"], 1e3 * (tr["p_H"][:, i] - p0[i]), style, color=c, lw=1.0)
     a1.set_ylabel("H's displacement [mm]")
-    a1.legend(ncol=3, fontsize=7, loc="best")
+    # colour: the axis, style: the run (nine curves, six legend entries, beside the axes)
+    keys = [Line2D([], [], color=c, lw=2.0, label=f"along {axis}_O")
+            for axis, c in zip("XYZ", colours, strict=True)]
+    keys += [Line2D([], [], color="grey", lw=2.5, alpha=0.5, label="ideal object")]
+    keys += [Line2D([], [], color="grey", ls=style, lw=1.0, label=label)
+             for label, style, _ in runs]
+    a1.legend(handles=keys, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     a2.plot(ideal["t"], np.degrees(ideal["turn"]), "-", color="k", lw=2.5, alpha=0.3,
             label="ideal object")
     for (label, style, tr), c in zip(runs, ("tab:red", "tab:purple", "tab:brown"),
@@ -216,7 +223,7 @@ def hand_paths_png(title: str, runs: list[tuple[str, str, dict]], ideal: dict) -
         a2.plot(tr["t"], np.degrees(tr["turn"]), style, color=c, lw=1.0, label=label)
     a2.set_ylabel("angle H has turned since the start [deg]")
     a2.set_xlabel("time [s]")
-    a2.legend(fontsize=8, loc="best")
+    a2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for a in (a1, a2):
         a.grid(alpha=0.3)
     fig.suptitle(title)
