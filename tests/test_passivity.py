@@ -152,6 +152,14 @@ def test_the_parameters_are_checked():
         PO.PassivityParams(enabled=1)
 
 
+@pytest.mark.parametrize("key", ["energy_margin", "leak", "max_damping", "stop_energy",
+                                 "stop_after", "stop_damping"])
+@pytest.mark.parametrize("value", [1e308, float("nan"), float("inf")])
+def test_absurd_magnitudes_are_refused_with_the_field_named(key, value):
+    with pytest.raises(ParameterError, match=key):
+        PO.PassivityParams(**{key: value})
+
+
 def test_an_episode_longer_than_stop_after_latches_the_stop():
     P, S, Pv, Sv, F = _arrays(v=0.5)
     stops = []

@@ -103,6 +103,11 @@ class PassivityParams:
         s(self, "stop_energy", val.positive("stop_energy", self.stop_energy, "J"))
         s(self, "stop_after", val.positive("stop_after", self.stop_after, "s"))
         s(self, "stop_damping", val.nonnegative("stop_damping", self.stop_damping, "1/s"))
+        # magnitudes past these are mistakes (units), and overflow the energy balance
+        for key, top, unit in (("energy_margin", 1e3, "J"), ("leak", 1e3, "W"),
+                               ("max_damping", 1e6, "N s/m"), ("stop_energy", 1e3, "J"),
+                               ("stop_after", 10.0, "s"), ("stop_damping", 1e3, "1/s")):
+            val.at_most(key, getattr(self, key), top, unit)
 
     def pack(self, rho2: float, dt: float) -> np.ndarray:
         """The kernel's parameters, with the virtual object's rho^2 (m^2) and the period."""
