@@ -22,8 +22,9 @@ $(STAMP): $(PY) pyproject.toml
 	$(VENV)/bin/odv compile
 	touch $(STAMP)
 
+# the suite on every core (at most 4 processes: each loads MuJoCo, numba's cache, a simulator)
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --maxprocesses=4 --dist worksteal
 
 reproduce: $(STAMP)
 	$(VENV)/bin/odv reproduce --out results
