@@ -174,45 +174,166 @@ def test_fr3_stop_profile_keeps_the_datasheet_joint_limits():
     assert decel.max() == pytest.approx(10.0, rel=1e-9) and decel.max() <= 10.0 + 1e-9
     assert jerk.max() <= 5000.0 * (1 + 1e-6)
     assert g[-1] == pytest.approx(0.5 * T, rel=1e-9)  # the profile is symmetric about T/2
+    # the slowest joint's time-optimal stop is the synchronised profile's duration; below
+    # a^2 / j = 0.02 rad/s the deceleration limit is never reached (a triangle, 2 sqrt(v/j))
+    from odv.driver.loop import stop_time_bound
+
+    assert stop_time_bound(qd0, fr3.stop_joint_accel, fr3.stop_joint_jerk) == \
+        pytest.approx(0.27 / 10.0 + 10.0 / 5000.0, rel=1e-12)
+    assert stop_time_bound([0.01], [10.0], [5000.0]) == pytest.approx(2 * np.sqrt(0.01 / 5000))
 
 
-def test_fr3_held_after_the_sensor_dies_in_process():
-    """The F/T stream dies at the operator's fastest turn (E2_3D on the FR3, odv's plant):
-    the supervisor stops every joint within the FR3's datasheet limits (its model file's, no
-    setting needed) and holds them. Held (every joint below HELD_QD, the hold law on) comes
-    after the stop's profile, T = max|qd0| / 10 rad/s^2 + 2 ms at the FR3's limits, and
-    within the hold law's settling (4 / omega, the controller's 15 Hz) after it."""
+@pytest.mark.parametrize("k_kill", [450, 750, 900])
+def test_fr3_held_after_the_sensor_dies_in_process(k_kill):
+    """The F/T stream dies during the operator's turn (E2_3D on the FR3, odv's plant; 750:
+    its fastest): the stop's torque goes out in the detection's own period, and the arm is at
+    rest no later than physics allows for that stop: the shortest stop within the FR3's
+    datasheet joint limits (its model file's) from the joint speeds at the detection, plus
+    the first command's period and the joint loop's lag (tests/_stop_bounds.py); E then
+    stays where the joints are held."""
+    from _stop_bounds import stop_figures
     from odv.driver.franky_scene import loopback_scenario
-    from odv.driver.loop import HELD_QD, MODES, DriverParams, run_driver
+    from odv.driver.loop import MODES, DriverParams, run_driver
     from odv.driver.sim import SimRobot, SimSensor
 
-    sc = loopback_scenario(0.85)
+    sc = loopback_scenario(k_kill * 0.001 + 0.12)
     robot = SimRobot(sc)
     sensor = SimSensor(robot)
 
     def kill(k, t):
-        if k == 750:
+        if k == k_kill:
             sensor.silence()
 
     res = run_driver(robot.cycle, robot, sensor,
-                     DriverParams(duration=0.85, tare_time=0.0, hold_time=0.0, deadline=1e9),
-                     sc.supervisor, on_period=kill)
+                     DriverParams(duration=sc.run.duration, tare_time=0.0, hold_time=0.0,
+                                  deadline=1e9), sc.supervisor, on_period=kill)
     fault = next(e for e in res.events if e.kind == "fault")
     assert fault.cause == "ft_stale"
-    k = int(np.searchsorted(res.t, fault.time))
-    qd0 = np.abs(res.qd[k]).max()
-    T = fault.value
-    assert T == pytest.approx(qd0 / 10.0 + 10.0 / 5000.0, rel=0.05)  # measured at the fault
-    held = res.held_after(fault.time)
-    omega = 2 * np.pi * sc.controller.bandwidth_hz
-    print(f"\nF/T died at 0.750 s, detected at {fault.time:.3f} s, fastest joint "
-          f"{qd0:.3f} rad/s: stop profile {T * 1e3:.1f} ms, held (< {HELD_QD} rad/s) "
-          f"{held * 1e3:.0f} ms after the detection")
-    assert held is not None and T - 0.001 <= held <= T + 4 / omega
-    after = res.t >= fault.time + held
+    s = stop_figures(res, robot.cycle.robot, sc, fault.time, "holding")
+    k = s["k"]
+    # the detection's period already sends the stop's torque (every period before: normal)
+    assert res.mode[k] == MODES.index("stopping") and (res.mode[:k] == 0).all()
+    print(f"\nF/T died at period {k_kill}, detected {(k - k_kill) * 1e3 * 0.001:.0f} ms later; "
+          f"fastest joint {np.abs(s['qd0']).max():.3f} rad/s: bound {s['bound'] * 1e3:.1f} ms, "
+          f"at rest (< 0.02 rad/s) {s['rest'] * 1e3:.0f} ms after the detection (allowed "
+          f"{(s['bound'] + s['allowance']) * 1e3:.1f} ms)")
+    assert s["rest"] is not None and s["lower"] <= s["rest"] <= s["bound"] + s["allowance"]
+    after = res.t >= fault.time + s["rest"]
     assert (res.mode[after] == MODES.index("holding")).all()
     drift = np.linalg.norm(res.p_E[after] - res.p_E[after][0], axis=1).max()
     assert drift < 1e-3  # E stays where the joints are held (the operator still pulls)
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
+def test_end_of_run_is_the_supervisors_joint_stop_then_the_hold():
+    """The run ends at the operator's fastest turn (E2_3D on the FR3, odv's plant, 0.75 s):
+    the loop stops the arm as the supervisor does at a fault (every joint scaled down by one
+    jerk-limited profile within the FR3's limits, the redundant arm's null space included)
+    and holds it. No joint speeds up (the elbow swung at 0.26 rad/s with E's step to rest),
+    the arm is at rest within the physics bound of that stop, and the force at the hand
+    changes no more than the hand's and the object's deceleration and the person's arm
+    impedance explain (tests/_stop_bounds.py)."""
+    from _stop_bounds import stop_figures
+    from odv.driver.franky_scene import loopback_scenario
+    from odv.driver.loop import MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+
+    sc = loopback_scenario(0.75)
+    robot = SimRobot(sc)
+    res = run_driver(robot.cycle, robot, SimSensor(robot),
+                     DriverParams(duration=0.75, tare_time=0.0, hold_time=0.2, deadline=1e9),
+                     sc.supervisor)
+    assert not res.stop_reason
+    (stop,) = res.events
+    assert (stop.kind, stop.cause, stop.mode) == ("stop", "end of run", "stopping")
+    s = stop_figures(res, robot.cycle.robot, sc, stop.time, "hold")
+    k = s["k"]
+    assert k == 750 and (res.mode[k:] == MODES.index("hold")).all()
+    print(f"\nend of run at {np.abs(s['qd0']).max():.3f} rad/s (fastest joint), H at "
+          f"{s['v_H0'] * 1e3:.0f} mm/s: bound {s['bound'] * 1e3:.1f} ms, at rest "
+          f"{s['rest'] * 1e3:.0f} ms; joints at most {s['speedup']:+.4f} rad/s over their "
+          f"speed at the end; force at the hand changed by up to {s['force_change']:.2f} N "
+          f"(bound {s['force_bound']:.2f} N)")
+    assert s["rest"] is not None and s["lower"] <= s["rest"] <= s["bound"] + s["allowance"]
+    assert s["speedup"] <= s["speedup_bound"]
+    assert s["force_change"] <= s["force_bound"]
+    # held for hold_time after the stop's profile (its duration: the event's value)
+    assert res.n == pytest.approx(750 + (stop.value + 0.2) / 0.001, abs=2)
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
+class _DriveFault:
+    """A robot whose joint ``j``'s drive adds ``bias`` N m to every torque from period
+    ``k0`` on (a motor or current-sensor fault)."""
+
+    def __init__(self, robot, j: int, bias: float, k0: int) -> None:
+        self.robot, self.j, self.bias, self.k0 = robot, j, bias, k0
+        self.n, self.interfaces = robot.n, robot.interfaces
+        self.k = 0
+        self.tau = np.zeros(robot.n)
+
+    def read_idle(self):
+        return self.robot.read_idle()
+
+    def start(self):
+        self.robot.start()
+
+    def read(self):
+        self.k += 1
+        return self.robot.read()
+
+    def write(self, tau):
+        self.tau[:] = tau
+        if self.k > self.k0:
+            self.tau[self.j] += self.bias
+        self.robot.write(self.tau)
+
+    def finish(self):
+        self.robot.finish()
+
+    def log(self, k):
+        return self.robot.log(k)
+
+
+def test_the_run_supervisor_checks_every_joint_of_the_fr3():
+    """odv run's supervisor is odv simulate's (the object's points checked) with every
+    joint's limits from the model file: the FR3's datasheet joint speeds (2.62 rad/s on
+    joints 1-4) and ranges, and its torques. A drive fault on the elbow (joint 3, +60 N m from
+    0.3 s; E2_3D on the FR3, odv's plant, the base turned to -2.4 rad) swings the redundant arm
+    in its null space: E stays on its reference, so no check on E or the object sees it, while
+    joint 1 runs at the FR3's limit. The supervisor stops at joint 1's speed limit, and
+    the stop holds the arm within the physics bound of that stop."""
+    from _stop_bounds import stop_figures
+    from odv.driver.franky_scene import LOOPBACK
+    from odv.driver.loop import MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+    from odv.experiments.supervised_run import supervisor_params
+    from odv.safety.supervised import SupervisedControlCycle
+
+    name, sets = LOOPBACK
+    sc = load_scenario(name, [x for x in sets if not x.startswith("run.q0")] + [
+        "run.q0=[-2.4, -0.7853982, 0.0, -2.3561945, 0.0, 1.5707963, 0.7853982]",
+        "run.duration=1.0"])
+    robot = SimRobot(sc)
+    sp = supervisor_params(sc)
+    assert len(sp.points_E) == 4  # E, H, B and G of the object, as odv simulate checks
+    sup = SupervisedControlCycle(robot.cycle, sp).supervisor
+    np.testing.assert_array_equal(sup.qd_limit, [2.62, 2.62, 2.62, 2.62, 4.0, 4.0, 4.0])
+    res = run_driver(robot.cycle, _DriveFault(robot, 2, 60.0, 300), SimSensor(robot),
+                     DriverParams(duration=1.0, tare_time=0.0, hold_time=0.1, deadline=1e9),
+                     sp)
+    fault = res.events[0]
+    k = int(np.searchsorted(res.t, fault.time - 1e-9))
+    e_E = np.linalg.norm(res.p_E[k] - res.p_E_ref[k])
+    print(f"\ndrive fault on joint 3 at 0.3 s: {fault.cause} at {fault.time:.3f} s, joint "
+          f"speeds {np.round(res.qd[k], 2)} rad/s, E {e_E * 1e3:.3f} mm from its reference")
+    assert fault.kind == "fault" and fault.cause == "joint_velocity" and fault.time > 0.3
+    assert abs(res.qd[k, 0]) > 2.62 and (np.abs(res.qd[k - 1]) <= sup.qd_limit).all()
+    assert e_E < 1e-3 < sp.max_tracking_error  # E on its reference: E's checks cannot see it
+    st = stop_figures(res, robot.cycle.robot, sc, fault.time, "holding")
+    assert st["lower"] <= st["rest"] <= st["bound"] + st["allowance"]
+    assert (res.mode[k:] != MODES.index("normal")).all()
     assert all(v == 0 for v in robot.run.plant.warnings().values())
 
 
@@ -251,10 +372,15 @@ def test_odv_run_on_the_simulator_writes_the_logs(tmp_path):
     import json
 
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["periods"] == 400 and s["stop_reason"] == "" and not s["failed"]  # 0.2 s + hold
-    assert s["modes"]["normal"] == 200 and s["modes"]["hold"] == 200
+    assert s["stop_reason"] == "" and not s["failed"]
+    # 0.2 s rendered, then the end-of-run stop and 0.2 s of hold
+    stop = s["end_of_run_stop"]
+    assert stop["cause"] == "end of run" and 0.0 <= stop["duration_s"] < 0.1
+    n = s["periods"]
+    assert s["modes"]["normal"] == 200 and s["modes"]["hold"] == n - 200
+    assert n == pytest.approx(400 + stop["duration_s"] / 0.001, abs=2)
     head = (tmp_path / "driver.csv").read_text().splitlines()[0].split(",")
     assert head[:2] == ["t [s]", "q1 [rad]"] and head[-1] == "period [s]"
     data = np.loadtxt(tmp_path / "driver.csv", delimiter=",", skiprows=1)
-    assert data.shape == (400, len(head)) and np.isfinite(data).all()
+    assert data.shape == (n, len(head)) and np.isfinite(data).all()
     assert (tmp_path / "log.csv").exists()  # the simulator's own log, with its truth

@@ -8,7 +8,6 @@ round-trip times are printed (``pytest -s``), never asserted.
 """
 
 import contextlib
-import json
 import os
 import signal
 import socket
@@ -24,8 +23,14 @@ import pytest
 pytest.importorskip("pylibfranka", reason="needs pylibfranka (pip install 'odv[franka-sim]')")
 pytest.importorskip("franky_sim", reason="needs franky-sim (pip install 'odv[franka-sim]')")
 
+from _stop_bounds import stop_figures  # noqa: E402
 from odv.driver.franka import FrankaRobot, RobotError, check_model  # noqa: E402
-from odv.driver.franky_scene import FT_OFFSET, loopback_args, loopback_scenario  # noqa: E402
+from odv.driver.franky_scene import (  # noqa: E402
+    FT_OFFSET,
+    loopback_args,
+    loopback_scenario,
+    served,
+)
 from odv.driver.loop import HELD_QD, MODES, DriverParams, run_driver  # noqa: E402
 from odv.driver.mount import MountedSensor, SensorMount, load_mount  # noqa: E402
 from odv.driver.netft import NetFTClient, NetFTConfig  # noqa: E402
@@ -35,28 +40,13 @@ from odv.experiments.runner import make_cycle  # noqa: E402
 DURATION = 1.5  # s: the operator's first turn of the disc (E2_3D on the FR3)
 
 
-
 @contextlib.contextmanager
 def _serve(*extra):
-    """A franky-sim scene of LOOPBACK (``extra``: more of its arguments), stopped after."""
-    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", *loopback_args(),
-                          *extra], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    try:
-        line = p.stdout.readline()
-        if not line:
-            pytest.fail("the franky-sim scene did not start")
-        info = json.loads(line)
+    """A franky-sim scene of LOOPBACK (``extra``: more of its arguments), on loopback only,
+    stopped after."""
+    with served(*extra) as info:
         assert info["robot"].startswith("127.") and "//127.0.0.1:" in info["ft"]
-        info["process"] = p
         yield info
-    finally:
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +124,7 @@ def test_silent_sensor_and_dry_run_through_the_cli(scene, tmp_path):
 def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     sc = loopback_scenario(1.2)
     robot, client = _connect(scene)
+    cycle = make_cycle(sc)
     killed = {}
 
     def kill(k, t):
@@ -141,7 +132,7 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
             os.kill(scene["process"].pid, signal.SIGUSR1)
             killed["t"] = t
     try:
-        res = run_driver(make_cycle(sc), robot, MountedSensor(client, SensorMount()),
+        res = run_driver(cycle, robot, MountedSensor(client, SensorMount()),
                          DriverParams(duration=1.2, tare_time=0.05, deadline=0.01),
                          sc.supervisor, on_period=kill)
     finally:
@@ -155,23 +146,21 @@ def test_killing_the_ft_stream_trips_the_supervisor_and_holds(scene):
     after = res.t >= t_detect
     assert (res.mode[after] != MODES.index("normal")).all()  # stopped from the detection on
     # stale after stale_cycles periods without a sample (+ the signal's and the last
-    # datagram's way); the stop starts in the period of the detection
+    # datagram's way); the stop's torque goes out in the detection's own period
     assert 0.0 < t_detect - killed["t"] <= (sc.supervisor.stale_cycles + 3) * 0.001
-    assert res.mode[np.searchsorted(res.t, t_detect)] != MODES.index("normal")
-    # the stop: every joint within the FR3's datasheet limits (10 rad/s^2, 5000 rad/s^3, its
-    # model file's), T = max |qd0| / 10 + 2 ms; held: every joint below HELD_QD with the
-    # hold law on, within the hold law's settling (4 / omega) after the profile's end
-    k = int(np.searchsorted(res.t, t_detect))
-    qd0 = np.abs(res.qd[k]).max()
-    T_stop = stale[0].value
-    held = res.held_after(t_detect)
-    omega = 2 * np.pi * sc.controller.bandwidth_hz
-    print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s, fastest "
-          f"joint {qd0:.3f} rad/s, stop profile {T_stop * 1e3:.1f} ms, held (< {HELD_QD} "
-          f"rad/s) {held * 1e3 if held is not None else float('nan'):.0f} ms after the "
-          f"detection; events {res.events}")
-    assert T_stop == pytest.approx(qd0 / 10.0 + 10.0 / 5000.0, rel=0.05)
-    assert held is not None and T_stop - 0.001 <= held <= T_stop + 4 / omega
+    st = stop_figures(res, cycle.robot, sc, t_detect, "holding")
+    k = st["k"]
+    assert res.mode[k] == MODES.index("stopping") and (res.mode[:k] == 0).all()
+    # at rest (every joint below HELD_QD for 50 ms) within what physics allows for this very
+    # stop: the FR3's datasheet joint limits (its model file's) from the joint speeds at the
+    # detection, plus the first command's period and the joint loop's lag
+    held = st["rest"]
+    print(f"F/T killed at {killed['t']:.3f} s, stale detected at {t_detect:.3f} s (the stop's "
+          f"torque in that period), fastest joint {np.abs(st['qd0']).max():.3f} rad/s: bound "
+          f"{st['bound'] * 1e3:.1f} ms, at rest (< {HELD_QD} rad/s) "
+          f"{held * 1e3 if held is not None else float('nan'):.0f} ms after the detection "
+          f"(allowed {(st['bound'] + st['allowance']) * 1e3:.1f} ms); events {res.events}")
+    assert held is not None and st["lower"] <= held <= st["bound"] + st["allowance"]
     # held: E stays where the joints are held while the supervisor holds (the operator still
     # pulls on a stiff arm; in the loop's own hold after the run its turn goes on and bends
     # the arm more)
@@ -211,6 +200,20 @@ def test_a_moved_sensor_gives_the_same_wrench_at_E(tmp_path):
     with _serve("--ft-mount", str(path)) as moved:
         res = run(moved, mount)
     assert not ref.stop_reason and not res.stop_reason
+    # the end of the run, mid-turn: the supervisor's joint stop, then the hold; no joint
+    # speeds up, at rest and the force at the hand within the physics bounds of that stop
+    # (tests/_stop_bounds.py)
+    for r in (ref, res):
+        (stop,) = (e for e in r.events if e.kind == "stop")
+        st = stop_figures(r, make_cycle(sc).robot, sc, stop.time, "hold")
+        print(f"\nend of run at {stop.time:.3f} s (period {st['k']} of {r.n}), fastest joint "
+              f"{np.abs(st['qd0']).max():.3f} rad/s: at rest "
+              f"{st['rest'] * 1e3:.0f} ms (bound {st['bound'] * 1e3:.1f} ms), joints at most "
+              f"{st['speedup']:+.4f} rad/s over their speed at the end, force at the hand "
+              f"changed by {st['force_change']:.2f} N (bound {st['force_bound']:.2f} N)")
+        assert st["lower"] <= st["rest"] <= st["bound"] + st["allowance"]
+        assert st["speedup"] <= st["speedup_bound"]
+        assert st["force_change"] <= st["force_bound"]
     # the emulated offset is the sensor's, in S: the mount carries it to E (at E: -offset)
     np.testing.assert_allclose(res.bias, mount.matrix() @ FT_OFFSET, atol=0.3)
     # on the robot's clock from each run's start (the operator's plan starts with it)
@@ -218,8 +221,8 @@ def test_a_moved_sensor_gives_the_same_wrench_at_E(tmp_path):
     F = np.column_stack([np.interp(t, res.t - res.t[0], res.F_m_E[:, i]) for i in range(6)])
     scale = np.abs(ref.F_m_E).max(axis=0)  # per component, over the operator's pull
     d = np.abs(F - ref.F_m_E)
-    # the operator's grip (the first ~10 ms, 4 N in 5 ms) and the loop's hold after the run
-    # (a step to rest) are transients, and the two runs' clocks start within a period of
+    # the operator's grip (the first ~10 ms, 4 N in 5 ms) and the loop's stop and hold after
+    # the run are transients, and the two runs' clocks start within a period of
     # each other; in between, over the rendering, the wrench at E agrees
     render = (t >= 0.02) & (t < sc.run.duration)
     err = d[render].max(axis=0)

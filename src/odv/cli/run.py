@@ -109,6 +109,13 @@ def _params(scenario, deadline: float):
     return DriverParams(duration=scenario.run.duration, deadline=deadline)
 
 
+def _supervisor(scenario):
+    """The supervisor odv simulate runs (the object's points checked), or None when off."""
+    from odv.experiments.supervised_run import supervisor_params
+
+    return supervisor_params(scenario) if scenario.supervisor.enabled else None
+
+
 def _run_sim(args, scenario, out: Path) -> int:
     from odv.driver.loop import DriverParams, run_driver
     from odv.driver.sim import SimRobot, SimSensor
@@ -121,8 +128,7 @@ def _run_sim(args, scenario, out: Path) -> int:
         return 0
     # the plant waits for the controller: no deadline, and one reading is its tare
     params = DriverParams(duration=scenario.run.duration, tare_time=0.0, deadline=1e9)
-    sup = scenario.supervisor if scenario.supervisor.enabled else None
-    res = run_driver(robot.cycle, robot, sensor, params, sup)
+    res = run_driver(robot.cycle, robot, sensor, params, _supervisor(scenario))
     return _write(out, scenario, res, "sim", {}, {"log.csv": robot.run.log.to_csv()})
 
 
@@ -160,7 +166,7 @@ def _run_franka(args, scenario, ft_config, mount, out: Path) -> int:
             return _dry_run(args, scenario, client, check, mount)
         try:
             res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
-                             scenario.supervisor if scenario.supervisor.enabled else None)
+                             _supervisor(scenario))
         except RuntimeError as err:  # at the start: the robot moving, refusing control
             return _fail(str(err))
     finally:
@@ -249,7 +255,10 @@ def _write_into(out: Path, scenario, res, robot: str, extra: dict, files: dict) 
         "supervisor_events": [str(e) for e in res.events],
         # held (odv.driver.loop.HELD_QD) after the first fault's detection, s
         "held_after_fault_s": next((res.held_after(e.time) for e in res.events
-                                    if e.kind == "fault"), None), **extra,
+                                    if e.kind == "fault"), None),
+        # the loop's planned stop at the end (none when a fault's stop was under way)
+        "end_of_run_stop": next(({"time_s": e.time, "duration_s": e.value, "cause": e.cause}
+                                 for e in res.events if e.kind == "stop"), None), **extra,
     }
     write_atomic(out / "summary.json", json.dumps(summary, indent=1))
     return summary

@@ -21,17 +21,21 @@ of a sensor moved there.
 [--silence-ft-at T]``
 serves it and prints one JSON line ``{"robot": HOST, "ft": URL}``; SIGUSR1 silences its F/T
 stream, SIGUSR2 resumes it; it stops on SIGTERM, SIGINT or when its standard input closes.
-The scenario's robot must be odv's ``fr3`` (the same arm).
+The scenario's robot must be odv's ``fr3`` (the same arm). :func:`served` runs it in a
+child process for tests and benchmarks.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
+import subprocess
 import sys
 import threading
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -39,7 +43,7 @@ from odv.driver.mount import SensorMount, load_mount
 from odv.experiments.scenario import Scenario, load_scenario
 from odv.spatial import quat_from_R
 
-__all__ = ["build_scene", "FT_OFFSET", "LOOPBACK", "loopback_scenario", "main"]
+__all__ = ["build_scene", "FT_OFFSET", "LOOPBACK", "loopback_scenario", "served", "main"]
 
 #: the loopback tests' scenario: E2_3D (the paper's rod rendered as a disc on a spindle,
 #: turned about C) on the FR3 franky-sim simulates, at its physics step, from Franka's ready
@@ -62,6 +66,34 @@ def loopback_args() -> list[str]:
     """:data:`LOOPBACK` as command-line arguments (``SCENARIO --set ...``)."""
     name, sets = LOOPBACK
     return [name, *[a for x in sets for a in ("--set", x)]]
+
+
+@contextlib.contextmanager
+def served(*extra: str) -> Iterator[dict]:
+    """The :data:`LOOPBACK` scene served by a child process (``extra``: more of its
+    arguments, e.g. ``--ft-mount FILE``); yields ``{"robot": HOST, "ft": URL, "process":
+    Popen}`` once it serves (SIGUSR1 to the process silences the F/T stream, SIGUSR2 resumes
+    it) and stops it on exit (SIGTERM, then SIGKILL after 20 s)."""
+    p = subprocess.Popen([sys.executable, "-m", "odv.driver.franky_scene", *loopback_args(),
+                          *extra], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline() if p.stdout is not None else ""
+        if not line:
+            raise RuntimeError("the franky-sim scene did not start")
+        info = json.loads(line)
+        info["process"] = p
+        yield info
+    finally:
+        if p.poll() is None:
+            p.terminate()
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for f in (p.stdin, p.stdout):
+            if f is not None:
+                f.close()
 
 #: the emulated sensor's offset (N, N m): what a real sensor reads with nothing on it
 FT_OFFSET = np.array([1.5, -0.8, 2.0, 0.05, -0.03, 0.02])

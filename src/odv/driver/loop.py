@@ -13,11 +13,14 @@ Start: the robot is read while it holds itself still (before torque control), th
 sensor's readings over ``tare_time`` are averaged and its offset taken out so that it reads
 the static wrench of the object the observer assumes (the tare), and the cycle is reset
 there (the virtual object where the real one is, a zero estimate). Stop: after ``duration``
-(the motion finished) or at a fault the controller holds E at its last measured pose for
-``hold_time`` (when the supervisor's stop is holding the robot already, that stop goes on
-holding it), then the robot is told the motion is finished (a Franka then holds its position
-itself). A period whose compute time (state in to torque out) exceeds ``deadline``
-is counted; ``max_overruns`` in a row end the run (the robot is then held).
+(the motion finished), or when the run ends early (the supervisor latched, the deadline
+missed, the plant diverged), the robot stops as the supervisor stops it at a fault
+(odv.safety.SupervisedControlCycle.stop: on a robot model with joint limits every joint
+brought to rest by one jerk-limited profile within them, E's stop otherwise), from the
+period after the last one rendered, and is held ``hold_time`` after the stop's end (a stop
+under way, a fault's, goes on instead); then the robot is told the motion is finished (a
+Franka then holds its position itself). A period whose compute time (state in to torque out)
+exceeds ``deadline`` is counted; ``max_overruns`` in a row end the run.
 
 What a robot and a sensor must provide (:class:`Robot`, :class:`Sensor`); the simulated
 plant (odv.driver.sim) and the Franka adapter (odv.driver.franka) are the two robots, the
@@ -45,9 +48,15 @@ from odv.safety.supervisor import SupervisorParams
 Array = NDArray[np.float64]
 
 __all__ = ["Robot", "Sensor", "DriverParams", "DriverResult", "run_driver", "static_wrench_E",
-           "MODES", "HELD_QD", "HELD_DWELL"]
+           "stop_time_bound", "MODES", "HELD_QD", "HELD_DWELL", "MAX_STOP_TIME"]
 
+#: a period's mode: the supervisor's (normal, stopping, holding, latched), "hold" (the
+#: loop's end of the run: its stop and hold), "unsupervised" (the bare cycle)
 MODES = ("normal", "stopping", "holding", "latched", "hold", "unsupervised")
+
+#: the longest end-of-run stop the loop waits for (s; a longer one is cut, the robot then
+#: holds itself): an FR3 needs 0.27 s from its datasheet joint speeds
+MAX_STOP_TIME = 1.0
 
 #: held: the supervisor holding (its stop finished, the hold law active) and every joint
 #: slower than HELD_QD (rad/s; about 1 cm/s at E on an FR3's reach), for HELD_DWELL s on end
@@ -115,8 +124,8 @@ class DriverParams:
 
     duration: how long odv renders the virtual object [s]. tare_time: the F/T readings
     averaged for the tare [s] (0: one reading), taken while every joint is slower than
-    still_qd [rad/s], waiting up to still_timeout [s] for that. hold_time: E held at
-    its last pose after the run or a fault, before the robot takes over [s]. deadline: the
+    still_qd [rad/s], waiting up to still_timeout [s] for that. hold_time: the robot held
+    after the end-of-run stop, before the robot takes over [s]. deadline: the
     compute budget of one period, state in to torque out [s]. max_overruns: periods over the
     deadline in a row that end the run.
     """
@@ -181,12 +190,13 @@ class DriverResult:
             setattr(self, f, getattr(self, f)[:k])
         return self
 
-    def held_after(self, t: float, qd_max: float = HELD_QD,
-                   dwell: float = HELD_DWELL) -> float | None:
+    def held_after(self, t: float, qd_max: float = HELD_QD, dwell: float = HELD_DWELL,
+                   mode: str = "holding") -> float | None:
         """The time from t to the first period from which the robot is held (:data:`HELD_QD`)
-        for ``dwell`` s, every period; None if it never is."""
-        k0 = int(np.searchsorted(self.t[: self.n], t))
-        held = (self.mode[k0:self.n] == MODES.index("holding")) & \
+        for ``dwell`` s, every period; None if it never is. ``mode``: the supervisor's
+        "holding" after a fault, "hold" after the end-of-run stop."""
+        k0 = int(np.searchsorted(self.t[: self.n], t - 1e-9))
+        held = (self.mode[k0:self.n] == MODES.index(mode)) & \
             (np.abs(self.qd[k0:self.n]).max(axis=1) < qd_max)
         tt = self.t[k0:self.n]
         run_start = None
@@ -214,6 +224,19 @@ class DriverResult:
                 "tracking_rms_m": float(np.sqrt(np.mean(e ** 2))),
                 "operator_force_rms_N": float(np.sqrt(np.mean(f ** 2))),
                 "peak_torque_Nm": float(np.abs(self.tau[: self.n]).max())}
+
+
+def stop_time_bound(qd0: Array, accel: Array, jerk: Array) -> float:
+    """The shortest time in which joints moving at qd0 (rad/s) can be brought to rest within
+    the per-joint deceleration limits ``accel`` (rad/s^2) and jerk limits ``jerk``
+    (rad/s^3), starting from zero deceleration: each joint's time-optimal jerk-limited stop,
+    |qd0| / a + a / j (the deceleration ramped up at j, held at a, ramped down), or
+    2 sqrt(|qd0| / j) when |qd0| < a^2 / j (a never reached); the slowest joint's. What a
+    robot's datasheet limits allow, whatever the controller does."""
+    v = np.abs(np.asarray(qd0, dtype=float))
+    a, j = np.asarray(accel, dtype=float), np.asarray(jerk, dtype=float)
+    T = np.where(v * j >= a * a, v / a + a / j, 2.0 * np.sqrt(v / j))
+    return float(T.max()) if T.size else 0.0
 
 
 def static_wrench_E(cycle: ControlCycle, q: Array) -> Array:
@@ -248,8 +271,8 @@ def _tare_samples(robot: Robot, sensor: Sensor, params: DriverParams):
         t, q, qd = robot.read_idle()
 
 
-def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None, q: Array,
-             F: Array) -> None:
+def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None,
+             stopper: SupervisedControlCycle, q: Array, F: Array) -> None:
     """Every path of a period run once before the robot is handed over (loading or compiling
     a kernel in the first period would stall the robot); the caller resets afterwards."""
     cycle.reset(q, F)
@@ -266,6 +289,10 @@ def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None, q: Array,
         sup.start(q)
         for k in range(sup.params.stale_cycles + 5):
             sup.step(q, qd, F, k * cycle.dt, 0)
+    stopper.start(q)  # the end-of-run stop, from a moving arm
+    stopper.stop(q, np.full_like(q, 0.01), 0.0)
+    for k in range(3):
+        stopper.step(q, qd, F, k * cycle.dt, k)
 
 
 def _alloc(steps: int, n: int) -> DriverResult:
@@ -293,16 +320,17 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     F_static = static_wrench_E(cycle, q)
     bias = np.mean(samples, axis=0) - F_static
     sup = None if supervisor is None else SupervisedControlCycle(cycle, supervisor)
-    _warm_up(cycle, sup, q, F_static)
+    # the end-of-run stop: the supervisor's (without one, the same stop with no checks)
+    stopper = sup or SupervisedControlCycle(cycle, SupervisorParams(enabled=False))
+    _warm_up(cycle, sup, stopper, q, F_static)
     cycle.reset(q, F_static)
-    if sup is not None:
-        sup.start(q)
+    stopper.start(q)
     steps = int(round(params.duration / dt))
     hold_steps = int(round(params.hold_time / dt))
-    res = _alloc(steps + hold_steps, n)
+    end_steps = hold_steps + int(round(MAX_STOP_TIME / dt))
+    res = _alloc(steps + end_steps, n)
     res.bias = bias
     F = np.zeros(6)
-    X_hold = np.zeros(24)
     p_ref = cycle.S[S_P_REF:S_P_REF + 3]
     F_hat = cycle.S[S_F_BA_B_HAT:S_F_BA_B_HAT + 6]
     hold_mode = MODES.index("hold")
@@ -310,8 +338,8 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     mode_index = {m: i for i, m in enumerate(MODES)}
     overruns = 0
     holding = False
-    hold_left = hold_steps
-    x_hold_set = False
+    stop_begun = False
+    hold_left, end_left = hold_steps, end_steps
     k = 0
     t_prev = time.perf_counter()
     gc.collect()
@@ -322,7 +350,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
         while True:
             if not holding and k >= steps:
                 holding = True
-            if holding and hold_left <= 0:
+            if holding and (hold_left <= 0 or end_left <= 0):
                 break
             try:
                 t, q, qd = robot.read()
@@ -332,23 +360,14 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             t0 = time.perf_counter()
             sensor.poll()
             np.subtract(sensor.wrench, bias, out=F)
-            if holding and sup is not None and sup.mode != "normal":
-                # the supervisor's stop holds the robot already: it goes on holding it
-                tau = sup.step(q, qd, F, t, sensor.seq)
-                hold_left -= 1
-                mode = hold_mode
-            elif holding:
-                if not x_hold_set:  # E held at its last measured pose, at rest
-                    x_hold_set = True
-                    st = cycle.robot.evaluate(q)
-                    X_hold[0:3], X_hold[3:12] = st.p_OE, st.R_OE.ravel()
-                    X_hold[12:] = 0.0
-                if cycle.sample_ok(q, qd, F):
-                    cycle.observe(q, qd, F)
-                    tau = cycle.control(q, qd, X_hold, use_estimate=False)
-                else:
-                    tau = cycle.hold(np.zeros(n))
-                hold_left -= 1
+            if holding:  # the end of the run: the stop, then the hold
+                if not stop_begun:
+                    stop_begun = True
+                    stopper.stop(q, qd, t, res.stop_reason or "end of run")
+                tau = stopper.step(q, qd, F, t, sensor.seq)
+                end_left -= 1
+                if stopper.mode != "stopping":
+                    hold_left -= 1
                 mode = hold_mode
             elif sup is not None:
                 tau = sup.step(q, qd, F, t, sensor.seq)
@@ -371,7 +390,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             res.q[k], res.qd[k], res.tau[k], res.F_m_E[k] = q, qd, tau, F
             if position:
                 res.q_cmd[k] = cycle.q_cmd
-            res.p_E_ref[k] = p_ref if mode != hold_mode else X_hold[0:3]
+            res.p_E_ref[k] = p_ref
             res.F_Ba_B_hat[k] = F_hat
             code = robot.log(k)
             k += 1
@@ -400,6 +419,5 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     # E's measured pose, from the nominal model (outside the loop: no allocation there)
     for i in range(k):
         res.p_E[i] = cycle.robot.evaluate(res.q[i]).p_OE
-    if sup is not None:
-        res.events = list(sup.supervisor.events)
+    res.events = list(stopper.supervisor.events)
     return res.trim()

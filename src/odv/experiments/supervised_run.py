@@ -37,8 +37,22 @@ from odv.experiments.layout import object_points_E
 from odv.experiments.runner import LAST_TIMING, RunResult, prepare
 from odv.experiments.scenario import Scenario
 from odv.safety.supervised import SupervisedControlCycle
+from odv.safety.supervisor import SupervisorParams
 
-__all__ = ["run_supervised"]
+__all__ = ["run_supervised", "supervisor_params"]
+
+
+def supervisor_params(scenario: Scenario) -> SupervisorParams:
+    """The scenario's supervisor with the points whose speed it checks: its
+    ``supervisor.points_E``, else the scenario's object's E, H, B and G (the paper's rod's E,
+    H, B and far end for the default object on the SCARA)."""
+    sp = scenario.supervisor
+    if sp.points_E is None:
+        o = scenario.object
+        pts = object_points_E() if o.is_default and scenario.robot.model == "scara" \
+            else [np.zeros(3), o.p_EH_E, o.p_EB, o.p_EG_E]
+        sp = sp.replace(points_E=pts)
+    return sp
 
 
 def run_supervised(scenario: Scenario, progress: Callable[[float], None] | None = None,
@@ -49,15 +63,10 @@ def run_supervised(scenario: Scenario, progress: Callable[[float], None] | None 
     t_start = time.perf_counter()
     scenario = apply_to_scenario(scenario, tuple(faults))
     run = prepare(scenario)
-    rp, sp = scenario.run, scenario.supervisor
+    rp, sp = scenario.run, supervisor_params(scenario)
     dt = rp.control_dt
     cyc, result = run.cycle, run.result
     plant: Any = run.plant  # odv.sim.plant.Plant
-    if sp.points_E is None:  # the points of the scenario's object whose speed is checked
-        o = scenario.object
-        pts = object_points_E() if o.is_default and scenario.robot.model == "scara" \
-            else [np.zeros(3), o.p_EH_E, o.p_EB, o.p_EG_E]
-        sp = sp.replace(points_E=pts)
     supervised = None
     if sp.enabled:
         supervised = SupervisedControlCycle(cyc, sp)

@@ -150,6 +150,9 @@ class RobotModel:
         #: datasheet limits); None when the file has none (odv.safety.supervisor)
         self.stop_joint_accel = self._numeric("odv_stop_joint_accel")
         self.stop_joint_jerk = self._numeric("odv_stop_joint_jerk")
+        #: the joint speed limits (rad/s, one per joint; the file's <numeric>
+        #: odv_joint_speed_max, a robot's datasheet limits), None when the file has none
+        self.qd_max = self._numeric("odv_joint_speed_max")
         for arr in (self.tau_max, self.q_min, self.q_max, self.viscous, self.coulomb):
             arr.setflags(write=False)
         offsets, size = RK.layout(n, m.nv)

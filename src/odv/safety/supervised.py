@@ -232,6 +232,8 @@ class SupervisedControlCycle:
     ``supervisor.events`` the log. ``reset(q, F_m_E)`` resets the cycle and the supervisor;
     :meth:`start` takes over a cycle that was reset already. With ``params.enabled`` false
     only the input protection runs (a refused sample is held; no stop, no events).
+    :meth:`stop` ends the motion as planned: the stop of a fault and the hold, for good
+    (with ``params.enabled`` false too).
     """
 
     def __init__(self, cycle: ControlCycle, params: SupervisorParams | None = None) -> None:
@@ -240,7 +242,8 @@ class SupervisedControlCycle:
         robot = cycle.robot
         self.n = n = robot.n
         self.supervisor = Supervisor(p, cycle.dt, robot.q_min, robot.q_max,
-                                     robot.stop_joint_accel, robot.stop_joint_jerk)
+                                     robot.stop_joint_accel, robot.stop_joint_jerk,
+                                     robot.qd_max)
         self._tau_max = np.array(robot.tau_max, dtype=float)
         g = cycle.geometry
         self._R_EG = np.array(g.R_EG)
@@ -260,6 +263,7 @@ class SupervisedControlCycle:
         self._pending = 0
         self._fade = 1.0
         self._gap = False
+        self._planned = False
         self._t = 0.0
         self.work = 0.0
         self.E0 = 0.0
@@ -292,6 +296,7 @@ class SupervisedControlCycle:
         self._baseline()
         self._fade = 1.0
         self._gap = False
+        self._planned = False
         self.tau[:] = cyc.tau
 
     def _bind(self) -> None:
@@ -317,6 +322,26 @@ class SupervisedControlCycle:
     @property
     def mode(self) -> str:
         return self.supervisor.mode
+
+    def stop(self, q_meas: ArrayLike, qd_meas: ArrayLike, t: float,
+             cause: str = "end of run") -> None:
+        """A planned stop (the motion is over): the stop a fault makes (the joint stop where
+        the robot model has joint limits, else E's), from the measured joints (q_meas,
+        qd_meas) at time t, then the hold, for good: no recovery. Logged as a "stop" event
+        with ``cause``; a stop under way (a fault's) goes on instead. The following
+        :meth:`step` calls run it, whatever ``params.enabled``."""
+        if self._W is None:
+            raise RuntimeError("reset() or start() must be called before stop()")
+        self._planned = True
+        if self.supervisor.mode != NORMAL:
+            return
+        q = self._arg("q_meas", q_meas, self._q)
+        qd = self._arg("qd_meas", qd_meas, self._qd)
+        self._t = t
+        jok, _ = _usable(q, qd, self._F)  # the joints alone matter here
+        if jok:
+            _evaluate(self.cycle.robot.RI, self.cycle.robot.RW, q, qd, self._meas)
+        self._enter_stop(0, jok, cause=cause)
 
     def _arg(self, key: str, x: ArrayLike, out: np.ndarray) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
@@ -359,7 +384,9 @@ class SupervisedControlCycle:
         kS = self._kS
         sat0 = kS[TS.S_SAT_COUNT]
         damped_sat = False
-        if not p.enabled:
+        if self._planned:  # the planned stop and hold (stop())
+            tau, damped_sat = self._stopped_cycle(q, qd, mask, jok, fok, observed)
+        elif not p.enabled:
             if observed:
                 cyc.advance()
                 tau = cyc.control(q, qd)
@@ -404,25 +431,45 @@ class SupervisedControlCycle:
         return self.tau
 
     # ------------------------------------------------------------------ internals
-    def _enter_stop(self, mask: int, jok: bool, use_measured: bool = False) -> None:
+    def _enter_stop(self, mask: int, jok: bool, use_measured: bool = False,
+                    cause: str = "") -> None:
         """Begin the stop from the last reference, or from the measured state of E when the
-        reference is suspect, not finite or off by more than max_tracking_error."""
+        reference is suspect, not finite or off by more than max_tracking_error (``cause``:
+        a planned stop, Supervisor.begin_stop)."""
         sup, X, m = self.supervisor, self._X, self._meas
         ref_ok = bool(np.isfinite(X[:18]).all())
         if jok and ref_ok and not use_measured:
             d = X[:3] - m[:3]
             ref_ok = math.sqrt(float(d @ d)) <= sup.params.max_tracking_error
-        # the joint stop starts from the joints as measured (at rest if they are not usable)
+        # the joint stop starts from the joints as measured (at rest if they are not usable);
+        # a planned one from the reference's joints (bumpless: the controller's effort on the
+        # tracking error, which carries the operator's pull, is kept)
         self._q0_known = jok
         if jok:
             self._q0s[:], self._qd0s[:] = self._q, self._qd
+            if cause and ref_ok and not use_measured and sup.joint_stop:
+                self._reference_joints()
         else:
             self._qd0s[:] = 0.0
         qd0 = self._qd0s
         if ref_ok and not use_measured:
-            sup.begin_stop(self._t, mask, X[0:3], X[3:12], X[12:18], qd0)
+            sup.begin_stop(self._t, mask, X[0:3], X[3:12], X[12:18], qd0, cause)
         else:  # the measured state (of this cycle, or the last usable one)
-            sup.begin_stop(self._t, mask, m[0:3], m[3:12], m[12:18], qd0)
+            sup.begin_stop(self._t, mask, m[0:3], m[3:12], m[12:18], qd0, cause)
+
+    def _reference_joints(self) -> None:
+        """The joints' reference at E's reference (pose and twist, self._X) near the measured
+        joints: q + J^+ e, qd + J^+ (V_ref - J qd), e the task error (odv.control.task_space:
+        [p_ref - p_OE; log(R_ref R_OE^T)]); the minimum-norm joint step (none in the null
+        space). Outside the 1 kHz path (a stop's start)."""
+        from odv.spatial.rotation import so3_log
+
+        st = self.cycle.robot.evaluate(self._q, self._qd)
+        X = self._X
+        e = np.concatenate([X[0:3] - st.p_OE, so3_log(X[3:12].reshape(3, 3) @ st.R_OE.T)])
+        J = st.J_OE_O
+        self._q0s += np.linalg.lstsq(J, e, rcond=None)[0]
+        self._qd0s += np.linalg.lstsq(J, X[12:18] - J @ self._qd, rcond=None)[0]
 
     def _stopped_cycle(self, q: np.ndarray, qd: np.ndarray, mask: int, jok: bool, fok: bool,
                        observed: bool) -> tuple[np.ndarray, bool]:
@@ -455,7 +502,8 @@ class SupervisedControlCycle:
             tau = cyc.hold(self._qd_safe)
         if sup.mode == LATCHED:
             return tau, damped_sat
-        if sup.update_clear(self._t, mask) and fok and jok and sup.recovered(self._t):
+        if sup.update_clear(self._t, mask) and not self._planned and fok and jok \
+                and sup.recovered(self._t):
             self._resync()
         return tau, damped_sat
 

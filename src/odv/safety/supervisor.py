@@ -7,11 +7,12 @@ the cycle's stages with these checks between them:
 * before the cycle, the inputs: the F/T reading (non-finite, saturated = at
   ``saturation_fraction`` of ``ft_range``, stale = no new sample for ``stale_cycles`` cycles,
   delay spike = sample older than ``max_sample_age``) and the joints (finite, position inside
-  the robot model's limits less ``joint_margin``, speed below ``max_joint_speed``); a value the
+  the robot model's limits less ``joint_margin``, speed below ``max_joint_speed`` and the
+  robot model's joint speed limits where it has them); a value the
   cycle itself would refuse (odv.cycle.MAX_ABS_*) is always a fault;
 * between the virtual model (VIM) and the controller, what they produced: the estimated
   operator wrench, the reference speed and acceleration of the object's points (E, H, B and
-  the rod's far end by default; ISO 10218 collaborative reduced speed, 250 mm/s), E's
+  the rod's far end in the simulated runs; ISO 10218 collaborative reduced speed, 250 mm/s), E's
   tracking error and the VIM's energy balance (passivity residual, below), so a bad reference
   never reaches the motors;
 * after the controller, consecutive saturated torque commands.
@@ -138,7 +139,8 @@ class SupervisorParams:
         acceleration of the object's points [m/s, m/s^2]. max_tracking_error: |E's reference
         minus measured position| [m]. joint_range: ``None`` (default) takes the joint limits
         of the robot model; else one symmetric +- limit per joint [rad]. joint_margin [rad]
-        inside the limits. max_joint_speed [rad/s]: a number for every joint or one per joint.
+        inside the limits. max_joint_speed [rad/s]: a number for every joint or one per joint
+        (the robot model's own limits, where it has them, apply too: the lower of the two).
         saturation_cycles: consecutive saturated torque commands before "joint_torque".
         stop_damping [1/s]: the damped stop's rate, tau_i = g_i(q) - stop_damping_i M_ii(q)
         qd_i (scale-free: the same number suits any arm; a number or one per joint).
@@ -252,7 +254,8 @@ class SupervisorParams:
 
 @dataclass
 class FaultEvent:
-    """One supervisor transition: ``kind`` is "fault", "recovered", "latched" or "rejected"."""
+    """One supervisor transition: ``kind`` is "fault", "stop" (a planned stop: ``cause`` says
+    why), "recovered", "latched" or "rejected"; ``value``: a stop's duration (s)."""
 
     time: float
     kind: str
@@ -390,7 +393,8 @@ class Supervisor:
 
     def __init__(self, params: SupervisorParams, dt: float, q_min: ArrayLike,
                  q_max: ArrayLike, joint_accel: ArrayLike | None = None,
-                 joint_jerk: ArrayLike | None = None) -> None:
+                 joint_jerk: ArrayLike | None = None,
+                 qd_max: ArrayLike | None = None) -> None:
         if not isinstance(params, SupervisorParams):
             raise ParameterError("params", "must be SupervisorParams", type(params).__name__)
         self.params = p = params
@@ -414,9 +418,13 @@ class Supervisor:
                                  p.joint_margin)
         self._lo = np.maximum(lo + p.joint_margin, -MAX_ABS_Q)
         self._hi = np.minimum(hi - p.joint_margin, MAX_ABS_Q)
-        #: the joint speed limits (rad/s), n values
+        #: the joint speed limits (rad/s), n values: max_joint_speed, and the robot's own
+        #: (``qd_max``, its model file's) where they are lower
         self.qd_limit = np.minimum(per_joint("max_joint_speed", p.max_joint_speed, n),
                                    MAX_ABS_QD)
+        if qd_max is not None:
+            self.qd_limit = np.minimum(self.qd_limit,
+                                       np.array(qd_max, dtype=float).reshape(n))
         self.stop_damping = per_joint("stop_damping", p.stop_damping, n)
         #: the joint stop's limits (n each; None: the Cartesian stop)
         self.joint_accel: np.ndarray | None = None
@@ -603,11 +611,12 @@ class Supervisor:
         return g, k, kd
 
     def begin_stop(self, t: float, mask: int, p0: ArrayLike, R0: ArrayLike,
-                   V0: ArrayLike, qd0: np.ndarray | None = None) -> None:
+                   V0: ArrayLike, qd0: np.ndarray | None = None, cause: str = "") -> None:
         """Enter the safe stop from E's pose (p0, R0) and twist V0 = [v; w] (in O): constant
         deceleration to rest, then hold (module doc). A non-finite twist counts as rest. With
         the joint stop (:attr:`joint_stop`) the joint speeds ``qd0`` set its duration (zero
-        without them: the joints held where they are)."""
+        without them: the joints held where they are). ``cause`` (a planned stop, no fault):
+        logged as a "stop" event with that cause instead of a "fault"."""
         p = self.params
         S0 = self._S0
         S0[0:3] = p0
@@ -629,7 +638,8 @@ class Supervisor:
         for i, name in enumerate(FAULTS):
             if mask & (1 << i):
                 self.fault_counts[name] += 1
-        self.events.append(FaultEvent(t, "fault", describe(mask), T, self.mode))
+        self.events.append(FaultEvent(t, "stop", cause, T, self.mode) if cause else
+                           FaultEvent(t, "fault", describe(mask), T, self.mode))
 
     def advance_stop(self) -> None:
         """One cycle of the stop reference (exact constant-deceleration kinematics)."""

@@ -123,6 +123,8 @@
          specifications", section "Limits for Franka Research 3" (rad/s^2, rad/s^3) -->
     <numeric name="odv_stop_joint_accel" data="10 10 10 10 10 10 10"/>
     <numeric name="odv_stop_joint_jerk" data="5000 5000 5000 5000 5000 5000 5000"/>
+    <!-- the supervisor's joint speed limits: the FR3's, the same section (rad/s) -->
+    <numeric name="odv_joint_speed_max" data="2.62 2.62 2.62 2.62 5.26 4.18 5.26"/>
   </custom>
 
   <keyframe>
