@@ -14,7 +14,14 @@ from odv.experiments.faults import Fault, StampedStream  # noqa: E402
 from odv.experiments.runner import make_cycle, run_scenario  # noqa: E402
 from odv.experiments.scenario import load_scenario  # noqa: E402
 from odv.safety.supervised import SupervisedControlCycle, set_virtual_params  # noqa: E402
-from odv.safety.supervisor import BIT, HOLDING, NORMAL, Supervisor, SupervisorParams  # noqa: E402
+from odv.safety.supervisor import (  # noqa: E402
+    BIT,
+    HOLDING,
+    LATCHED,
+    NORMAL,
+    Supervisor,
+    SupervisorParams,
+)
 
 HOME = {
     "scara": (0.0, 1.2, 0.9),
@@ -278,3 +285,77 @@ def test_supervised_panda_run_stops_and_recovers_from_a_sensor_nan_burst():
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= lim)
     p = np.stack([res.log[c] - nominal.log[c] for c in ("x_E", "y_E", "z_E")], axis=1)
     assert np.linalg.norm(p, axis=1).max() < 0.02  # E held within 2 cm of the fault-free run
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_the_passivity_observers_stop_is_honoured_as_the_plain_cycle_does(enabled):
+    """A compliance centre dragged at 8 cm/s feeds the VIM energy the operator never gave:
+    the passivity observer's deficit passes its margin, its capped controller cannot remove
+    it and it requests the safe stop (odv.control.passivity). The supervised cycle stops at
+    once, as the unsupervised cycle does: the VIM frozen and the torque gravity compensation
+    minus the observer's stop damping (3 /s) M_ii qd_i; with the supervisor on, the stop is
+    the fault "passivity" and latched (no recovery however long the inputs stay clear)."""
+    sc = _scenario("panda", "passivity.enabled=true", "passivity.energy_margin=0.005",
+                   "passivity.stop_energy=0.005", "passivity.max_damping=1.0")
+    q0, qd0 = np.array(HOME["panda"]), np.zeros(7)
+    cycles = [make_cycle(sc), make_cycle(sc)]
+    F0 = _holding_wrench(sc, cycles[0].robot.evaluate(q0).R_OE)
+    plain, cyc = cycles
+    plain.reset(q0, F0)
+    sup = SupervisedControlCycle(cyc, dataclasses.replace(sc.supervisor, enabled=enabled))
+    sup.reset(q0, F0)
+    for c in cycles:
+        c.vim.set_compliance_centre(np.array(c.vim.R_OC), np.array(c.vim.p_OC),
+                                    v_OC_O=[0.08, 0.0, 0.0])
+    k = 0
+    while not cyc.passivity_stopped and k < 100:
+        k += 1
+        t = k * DT
+        np.testing.assert_allclose(sup.step(q0, qd0, F0, t, seq=k, stamp=t - DT),
+                                   plain.step(q0, qd0, F0), atol=1e-9)
+    assert cyc.passivity_stopped and plain.passivity_stopped and k < 50
+    t_vim = cyc.vim.time
+    assert t_vim == pytest.approx(plain.vim.time)
+    qd = np.array([0.1, -0.1, 0.05, 0.0, 0.2, 0.0, -0.1])
+    st = cyc.robot.evaluate(q0)
+    expected = st.c - sc.passivity.stop_damping * np.diag(st.M) * qd
+    assert np.abs(st.c).max() > 1.0  # gravity compensation, not bare damping
+    for j in range(1, 251):  # 0.5 s more with every input clear
+        t = (k + j) * DT
+        tau = sup.step(q0, qd, F0, t, seq=k + j, stamp=t - DT)
+        np.testing.assert_allclose(tau, expected, atol=1e-9)
+        np.testing.assert_allclose(plain.step(q0, qd, F0), expected, atol=1e-9)
+    assert cyc.vim.time == t_vim  # frozen
+    events = [(e.kind, e.cause) for e in sup.supervisor.events]
+    if enabled:
+        assert events == [("fault", "passivity"), ("latched", "passivity")]
+        assert sup.mode == LATCHED and sup.supervisor.fault_counts["passivity"] == 1
+        assert sup.supervisor.events[0].time == pytest.approx(k * DT)
+    else:
+        assert events == [] and sup.mode == NORMAL
+
+
+def test_a_supervised_run_latches_the_passivity_stop_and_holds():
+    """E1 with a 1 kg virtual object and 80 ms of sensor delay diverges within half a second
+    (tests/test_passivity.py). Supervised, with the delay and the reference limits loosened
+    so that the supervisor's own checks do not stop it first for good: its torque fault
+    stops the robot and it recovers into the same unstable loop, whose energy the passivity
+    observer sees at once: the stop is the fault "passivity", latched, and the run goes on
+    holding (the arm comes to rest)."""
+    from odv.experiments.e1_study import scaled_virtual_mass
+
+    sc = load_scenario("E1", [
+        "sensor.delay_samples=40", 'observer.method="dob"', "run.duration=1.2",
+        "passivity.enabled=true", "supervisor.enabled=true", "supervisor.max_sample_age=0.2",
+        "supervisor.max_point_accel=1000", "supervisor.max_point_speed=10"])
+    res = run_scenario(scaled_virtual_mass(sc, 1.0))
+    assert not res.diverged, res.divergence_reason
+    events = [(e.kind, e.cause) for e in res.supervisor_events]
+    assert events[-2:] == [("fault", "passivity"), ("latched", "passivity")], events
+    assert res.final_mode == LATCHED and res.safe_stop_time is not None
+    assert res.supervisor_events[-1].time == pytest.approx(res.safe_stop_time, abs=0.003)
+    t = res.log["t"]
+    assert t[-1] > res.safe_stop_time + 0.4  # held on after the stop
+    late = t > res.safe_stop_time + 0.25
+    assert np.abs(res.log.joints("qd")[late]).max() < 0.2
+    assert sum(res.warnings.values()) == 0

@@ -271,6 +271,17 @@ class Run:
         self.log.n = min(k // every + 1, len(self.log.data))
         return int(code)
 
+    def begin_hold(self, k: int, steps: int) -> int:
+        """The passivity observer's safe stop after k periods: recorded, and the run goes on
+        HOLD_AFTER_STOP s holding (the stop flag no longer ends it), judged on finite state
+        and joint speeds only (no reference to track). Returns the run's new length in
+        periods (at most ``steps``)."""
+        self.result.safe_stop_time = self.time
+        self.FP[SL.F_MAX_ERR] = np.inf
+        self.CO = self.CO.copy()
+        self.CO[6] = -1
+        return min(steps, k + int(round(HOLD_AFTER_STOP / self.scenario.run.control_dt)))
+
     def finish(self, code: int) -> RunResult:
         """The result, with the divergence (code), the warnings and the counters."""
         rp, result = self.scenario.run, self.result
@@ -426,12 +437,8 @@ def run_scenario(
                            cyc.vim.S, run.log.data, run.cols, every, k, k_end)
         run.log.n = (k + every - 1) // every
         if code == SAFE_STOP and run.result.safe_stop_time is None:
-            # the stop: hold for HOLD_AFTER_STOP s more (the stop flag no longer ends the run)
-            run.result.safe_stop_time = run.time
-            steps = min(steps, k + int(round(HOLD_AFTER_STOP / scenario.run.control_dt)))
-            run.FP[SL.F_MAX_ERR] = np.inf  # no reference to track: speeds and finiteness
-            CO = CO.copy()
-            CO[6] = -1
+            steps = run.begin_hold(k, steps)
+            CO = run.CO
             code = 0
         if progress is not None and code == 0 and k % chunk == 0:
             progress(k / steps)

@@ -10,6 +10,8 @@ Per control period k (the same kernels as odv.experiments.runner.run_scenario):
                                                      the bare cycle when the supervisor is off)
     ->  run.log_period(k)                           log row, divergence check (compiled)
 
+After the passivity observer's safe stop the run goes on holding for
+odv.experiments.runner.HOLD_AFTER_STOP s, as the unsupervised one does.
 The log's F/T column (``F_m_E_meas_*``) is the reading the cycle got (faults included); its
 torque column is the commanded torque (a torque-saturation fault clips what the plant gets).
 The supervisor's mode of every logged period, its events and fault counts and the final mode
@@ -34,7 +36,7 @@ from odv.experiments.faults import (
     apply_to_scenario,
 )
 from odv.experiments.layout import object_points_E
-from odv.experiments.runner import LAST_TIMING, RunResult, prepare
+from odv.experiments.runner import LAST_TIMING, SAFE_STOP, RunResult, prepare
 from odv.experiments.scenario import Scenario
 from odv.safety.supervised import SupervisedControlCycle
 from odv.safety.supervisor import SupervisorParams
@@ -82,9 +84,9 @@ def run_supervised(scenario: Scenario, progress: Callable[[float], None] | None 
     period = sens.period_steps
     report = max(1, steps // 100)
     modes = result.modes
-    code = 0
+    code, k = 0, 0
     t_loop = time.perf_counter()
-    for k in range(steps):
+    while k < steps:
         if plant_faults is not None:
             plant_faults.before_step(run.time, tau)
         run.plant_period()
@@ -103,10 +105,13 @@ def run_supervised(scenario: Scenario, progress: Callable[[float], None] | None 
                 run.se("q_cmd")[:], run.se("qd_cmd")[:] = cyc.q_cmd, cyc.qd_cmd
         F_meas[:] = F  # logged as the cycle got it
         code = run.log_period(k)
+        k += 1
+        if code == SAFE_STOP and result.safe_stop_time is None:  # the cycle holds from now
+            steps, code = run.begin_hold(k, steps), 0
         if code:
             break
-        if progress is not None and (k + 1) % report == 0:
-            progress((k + 1) / steps)
+        if progress is not None and k % report == 0:
+            progress(k / steps)
     LAST_TIMING.update(setup_s=t_loop - t_start, loop_s=time.perf_counter() - t_loop)
     if supervised is not None:
         sup = supervised.supervisor

@@ -7,7 +7,11 @@ stages, with the checks of :class:`odv.safety.supervisor.Supervisor` between the
                     ->  advance (one VIM step, E's 6-D reference)
                     ->  reference checked  ->  control (tau)  ->  torque saturation counted
 
-so a bad reference never reaches the motors. In a stop the VIM is frozen, the observer keeps
+so a bad reference never reaches the motors; when the passivity observer (run in the VIM's
+stage, odv.control.passivity) requests its safe stop, the supervisor stops (fault
+"passivity": damped at the observer's stop damping, latched), and without the supervisor the
+cycle holds as the unsupervised one does (VIM frozen, gravity compensation and that damping).
+In a stop the VIM is frozen, the observer keeps
 stepping on usable samples and the controller follows the supervisor's stop reference (a 6-D
 pose and twist of E, written into the cycle's reference so that the logs show it). A sample
 the cycle cannot use (not finite, or absurd: odv.cycle.MAX_ABS_*) never reaches the robot
@@ -254,6 +258,8 @@ class SupervisedControlCycle:
         self._meas = np.zeros(18)  # E measured: p (0:3), R (3:12), twist (12:18), in O
         self._V0 = np.zeros(6)
         self._tau_d = np.zeros(n)
+        #: the passivity observer's stop damping (1/s), one per joint
+        self._po_damping = np.full(n, cycle.passivity.stop_damping)
         # the joint stop: the joints at its start, its reference, E there (odv.safety.supervisor)
         self._q0s, self._qd0s = np.zeros(n), np.zeros(n)
         self._q_ref, self._qd_ref, self._qdd_ref = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -387,9 +393,14 @@ class SupervisedControlCycle:
         if self._planned:  # the planned stop and hold (stop())
             tau, damped_sat = self._stopped_cycle(q, qd, mask, jok, fok, observed)
         elif not p.enabled:
-            if observed:
-                cyc.advance()
-                tau = cyc.control(q, qd)
+            if observed:  # as odv.cycle.cycle_step, the passivity observer's stop included
+                if not cyc.passivity_stopped:
+                    cyc.advance()
+                if cyc.passivity_stopped:  # VIM frozen: gravity compensation and damping
+                    damped_sat = self._damped_hold(q, qd, self._po_damping)
+                    tau = self._tau_d
+                else:
+                    tau = cyc.control(q, qd)
             else:
                 _safe_qd(qd, sup.qd_limit, self._qd_safe)
                 tau = cyc.hold(self._qd_safe)
@@ -402,27 +413,41 @@ class SupervisedControlCycle:
             cyc.advance()
             vim = cyc.vim
             assert vim is not None
-            self.work += _residual_step(self._Fg, self._V0, vim.S, cyc.dt)
-            residual = VK.vim_energy(vim.P, vim.S) - self.E0 - self.work
-            rmask = sup.check_reference(self._X, self._meas, self._Fb, residual)
-            if not rmask:
-                tau = cyc.control(q, qd)
+            if cyc.passivity_stopped:  # its request is final: a damped stop, latched
+                self._pending |= BIT["passivity"]
+                self._enter_stop(BIT["passivity"], jok, use_measured=True)
+                sup.latch(self._t)
+                tau, damped_sat = self._stopped_cycle(q, qd, 0, jok, fok, observed)
             else:
-                # a bad reference never reaches the motors: stop from the measured state
-                self._pending |= rmask
-                self._enter_stop(rmask, jok, use_measured=True)
-                sup.advance_stop()
-                if sup.joint_stop:
-                    tau, _ = self._joint_stopped(q, qd)
+                self.work += _residual_step(self._Fg, self._V0, vim.S, cyc.dt)
+                residual = VK.vim_energy(vim.P, vim.S) - self.E0 - self.work
+                rmask = sup.check_reference(self._X, self._meas, self._Fb, residual)
+                if not rmask:
+                    tau = cyc.control(q, qd)
                 else:
-                    self._X[:] = sup.X_stop
-                    tau = cyc.control(q, qd, use_estimate=False)
+                    # a bad reference never reaches the motors: stop from the measured state
+                    self._pending |= rmask
+                    self._enter_stop(rmask, jok, use_measured=True)
+                    sup.advance_stop()
+                    if sup.joint_stop:
+                        tau, _ = self._joint_stopped(q, qd)
+                    else:
+                        self._X[:] = sup.X_stop
+                        tau = cyc.control(q, qd, use_estimate=False)
         else:
             if sup.mode == NORMAL:
                 self._enter_stop(mask, jok)
             tau, damped_sat = self._stopped_cycle(q, qd, mask, jok, fok, observed)
-        if p.enabled:
-            sat = damped_sat or kS[TS.S_SAT_COUNT] > sat0
+        return self._finish(tau, damped_sat, sat0, jok)
+
+    # ------------------------------------------------------------------ internals
+    def _finish(self, tau: np.ndarray, damped_sat: bool, sat0: float, jok: bool
+                ) -> np.ndarray:
+        """The torque check (saturation in normal operation is a fault), then tau guarded
+        into self.tau."""
+        sup = self.supervisor
+        if self.params.enabled:
+            sat = damped_sat or self._kS[TS.S_SAT_COUNT] > sat0
             if sup.check_torque(sat) and sup.mode == NORMAL:
                 self._pending |= BIT["joint_torque"]
                 self._enter_stop(BIT["joint_torque"], jok)
@@ -430,7 +455,15 @@ class SupervisedControlCycle:
         _guard(tau, self._tau_max, self.tau)
         return self.tau
 
-    # ------------------------------------------------------------------ internals
+    def _damped_hold(self, q: np.ndarray, qd: np.ndarray, rate: np.ndarray) -> bool:
+        """Gravity compensation at q minus rate_i M_ii(q) qd_i into self._tau_d (the damped
+        stop; odv.control.task_space.gravity_hold's law); whether it saturated."""
+        cyc = self.cycle
+        k = cyc.controller
+        assert k is not None
+        return bool(_damped(k.S, cyc.robot.RI, cyc.robot.RW, q, qd, self._zeros, rate,
+                            self._tau_max, self._tau_d))
+
     def _enter_stop(self, mask: int, jok: bool, use_measured: bool = False,
                     cause: str = "") -> None:
         """Begin the stop from the last reference, or from the measured state of E when the
@@ -481,12 +514,10 @@ class SupervisedControlCycle:
         sup.advance_stop()
         damped_sat = False
         if jok and sup.latched_mask & DAMPED_STOP:
-            # the robot cannot follow a reference: gravity compensation and joint damping,
-            # the held pose following the robot
-            k = cyc.controller
-            assert k is not None
-            damped_sat = bool(_damped(k.S, cyc.robot.RI, cyc.robot.RW, q, qd, self._zeros,
-                                      sup.stop_damping, self._tau_max, self._tau_d))
+            # the robot cannot follow a reference, or the loop generated energy: gravity
+            # compensation and joint damping, the held pose following the robot
+            damped_sat = self._damped_hold(q, qd, self._po_damping if sup.latched_mask
+                                           & BIT["passivity"] else sup.stop_damping)
             m = self._meas
             sup.hold_at(m[0:3], m[3:12])
             self._X[:] = sup.X_stop

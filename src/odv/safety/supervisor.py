@@ -14,7 +14,8 @@ the cycle's stages with these checks between them:
   operator wrench, the reference speed and acceleration of the object's points (E, H, B and
   the rod's far end in the simulated runs; ISO 10218 collaborative reduced speed, 250 mm/s), E's
   tracking error and the VIM's energy balance (passivity residual, below), so a bad reference
-  never reaches the motors;
+  never reaches the motors, and the passivity observer's stop request (odv.control.passivity,
+  fault "passivity": the loop generated energy at the operator's hand port);
 * after the controller, consecutive saturated torque commands.
 
 Points of the object (offsets r from E, in E): with E's reference pose (p, R), twist [v; w]
@@ -41,7 +42,10 @@ profile (k'' = -J, then k' = -A, then k'' = +J; A = min_i a_i / |qd0_i|, J = min
 |qd0_i|; T = 1/A + A/J, or 2/sqrt(J) when A^2 > J); the joints are then held at where the
 profile ends (computed torque on the joint error with the controller's gains). The VIM is
 frozen. When the robot cannot follow a reference (torque saturation, tracking error) the stop
-is damped instead: gravity compensation minus ``stop_damping`` M_ii(q) qd_i. When every
+is damped instead: gravity compensation minus ``stop_damping`` M_ii(q) qd_i. The passivity
+observer's stop is damped too, at its own ``stop_damping`` (what the unsupervised cycle does;
+following a reference with the controller's gains could feed the mode that generated the
+energy), and it latches: the observer's request is final, as in the unsupervised cycle. When every
 condition has been clear for ``recovery_time`` s with the reference at rest, the VIM is
 re-synchronised to the real object's pose and twist (and, with ``recentre_on_recovery``, its
 compliance centre C moved to that pose so that no spring force appears), and normal operation
@@ -79,11 +83,13 @@ FAULTS = (
     "joint_torque",
     "vim_energy",
     "params_rejected",
+    "passivity",
 )
 BIT = {name: 1 << i for i, name in enumerate(FAULTS)}
 
-#: Faults after which the stop is damped (the robot cannot follow a reference).
-DAMPED_STOP = BIT["joint_torque"] | BIT["tracking"]
+#: Faults after which the stop is damped: the robot cannot follow a reference, or the loop
+#: generates energy at the hand port (gravity compensation and damping are passive).
+DAMPED_STOP = BIT["joint_torque"] | BIT["tracking"] | BIT["passivity"]
 
 #: Supervisor modes.
 NORMAL, STOPPING, HOLDING, LATCHED = "normal", "stopping", "holding", "latched"
@@ -679,9 +685,7 @@ class Supervisor:
         p = self.params
         self._recoveries = [s for s in self._recoveries if t - s <= p.recovery_window]
         if len(self._recoveries) >= p.max_recoveries:
-            self.mode = LATCHED
-            self.events.append(FaultEvent(t, "latched", describe(self.latched_mask),
-                                          len(self._recoveries), LATCHED))
+            self.latch(t, len(self._recoveries))
             return False
         self._recoveries.append(t)
         self.events.append(FaultEvent(t, "recovered", describe(self.latched_mask),
@@ -692,6 +696,12 @@ class Supervisor:
         self._seq_same = 0
         self._same = 0
         return True
+
+    def latch(self, t: float, value: float = math.nan) -> None:
+        """The stop becomes final: no recovery until :meth:`reset` (logged)."""
+        self.mode = LATCHED
+        self.events.append(FaultEvent(t, "latched", describe(self.latched_mask), value,
+                                      LATCHED))
 
     def reject(self, t: float, cause: str) -> None:
         self.fault_counts["params_rejected"] += 1
