@@ -45,6 +45,7 @@ from odv.errors import ParameterError
 from odv.estimation import kernel as OK
 from odv.estimation.observer import HandlingWrenchObserver, ObserverParams
 from odv.robot import kernel as RK
+from odv.robot.ccall import borrowed
 from odv.robot.model import RobotModel
 from odv.spatial.kernel import cross, mtv, mv
 from odv.spatial.rotation import is_rotation
@@ -126,6 +127,7 @@ def sample_ok(n, q, qd, F):
 def cycle_step(W, O, RI, q, qd, F):
     """One cycle on the blocks' arrays, all views into the workspace W at the offsets O
     (:meth:`ControlCycle.reset`); the torque lands in the controller's state."""
+    W, O, RI, q, qd, F = borrowed((W, O, RI, q, qd, F))  # no reference counting below
     if not sample_ok(RI[RK.I_N], q, qd, F):
         stage_hold(W, O, RI, qd)
         return
@@ -144,6 +146,7 @@ def cycle_step(W, O, RI, q, qd, F):
 def cycle_entry(W, O, RI, q, qd, F):
     """:func:`cycle_step` after checking the inputs' lengths (n, n, 6): returns 0, or the
     position (1, 2, 3) of the first argument of a wrong length (nothing is then run)."""
+    W, O, RI, q, qd, F = borrowed((W, O, RI, q, qd, F))
     n = RI[RK.I_N]
     if q.shape[0] != n:
         return 1
@@ -177,6 +180,7 @@ def _not_ready(q, qd, F) -> int:  # noqa: ANN001 - ControlCycle.step before rese
 @njit(cache=True)
 def stage_hold(W, O, RI, qd):
     """A refused sample: counted; the controller's safe output (observer and VIM hold)."""
+    W, O, RI, qd = borrowed((W, O, RI, qd))
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
     Sc[S_BAD] += 1.0
     TS.fallback_at_last_good(Pk, Sk, RW, RI, qd, 0)
@@ -185,19 +189,20 @@ def stage_hold(W, O, RI, qd):
 @njit(cache=True)
 def stage_observe(W, O, RI, q, qd, F):
     """The robot at (q, qd), the observer, the estimate at E, B and G (no VIM step)."""
-    _observe(W, O, RI, q, qd, F)
+    _observe(*borrowed((W, O, RI, q, qd, F)))
 
 
 @njit(cache=True)
 def stage_virtual(W, O):
     """One VIM step with the estimate at G, then E's reference."""
-    _virtual(W, O)
+    _virtual(*borrowed((W, O)))
 
 
 @njit(cache=True)
 def stage_control(W, O, RI, q, qd, X, use_F):
     """The controller on the reference at X (p 0:3, R 3:12, V 12:18, A 18:24) with the robot
     as the last stage_observe evaluated it; with ``use_F`` the estimate is compensated."""
+    W, O, RI, q, qd, X = borrowed((W, O, RI, q, qd, X))
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
     TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, Sc, S_F_A_E_O_HAT, use_F)
 

@@ -27,6 +27,7 @@ from odv.cycle import S_F_BA_B_HAT, S_P_REF, S_PO, S_R_REF, ControlCycle, Object
 from odv.estimation import kernel as OK
 from odv.experiments.log import RunLog
 from odv.experiments.scenario import Scenario
+from odv.robot.ccall import borrowed
 from odv.robot.model import RobotModel
 from odv.robot.mujoco_c import STEPPING, function_address
 from odv.sim import kernels as SK
@@ -145,6 +146,11 @@ def run_loop(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias,
              site_xpos, site_xmat, xipos, xfrc, sensordata, warn, vel6, W, O, RI, CO, Pv, Sv,
              log, cols, every, k0, k1):
     """Control periods k0..k1-1 of the closed loop; returns (k_done, reason code)."""
+    # no reference counting in the loop (odv.robot.ccall.borrowed)
+    (IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl, site_xpos,
+     site_xmat, xipos, xfrc, sensordata, warn, vel6, W, O, RI, CO, Pv, Sv, log, cols) = borrowed(
+        (IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_bias, ctrl, site_xpos,
+         site_xmat, xipos, xfrc, sensordata, warn, vel6, W, O, RI, CO, Pv, Sv, log, cols))
     n = IP[SL.I_N]
     qm, qdm = SK.es_blocks(n)[:2]
     for k in range(k0, k1):

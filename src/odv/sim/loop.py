@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from odv.robot.ccall import ccall
+from odv.robot.ccall import borrowed, ccall
 from odv.sim import kernels as K
 from odv.sim.servo import servo_torque
 from odv.spatial.kernel import cross, mm, mtv, mv, quat_of
@@ -319,6 +319,8 @@ def ideal_loop(Pv, Sv, OP, OS, G, substeps, ctrl_dt, phi0, out_t, out_p, out_q, 
     quaternion of R_OH = R_OG, w >= 0) and the heading about Z_O of the frame E fixed in G.
 
     G: p_GH_G (3) then R_GE row-major (9); H has G's axes."""
+    Pv, Sv, OP, OS, G, out_t, out_p, out_q, out_phi = borrowed(
+        (Pv, Sv, OP, OS, G, out_t, out_p, out_q, out_phi))  # no reference counting below
     F = np.zeros(6)
     p_OH = np.zeros(3)
     vel6 = np.zeros(6)
