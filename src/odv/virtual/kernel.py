@@ -10,7 +10,8 @@ its inputs and fills two float64 arrays, and every number it reports was compute
   R_OG (row-major, :data:`S_R`), the accelerations at the state (:data:`S_ACC`), the
   singularity flag and counter, the time, the wrench held over the last step, the compliance
   centre (its pose when set, its constant twist in O, the time since then, and its pose now),
-  and the scratch of the integrator. Nothing is allocated in a kernel.
+  the wrench-free terms of the rates at the state, and the scratch of the integrator. Nothing
+  is allocated in a kernel.
 
 Entry points (the fused control cycle calls them from its own compiled code):
 
@@ -99,6 +100,10 @@ S_C_P = _s.add(3)  #: p_OC now (at a stage time inside vim_step)
 S_C_Q = _s.add(4)  #: q_OC now
 S_C_R = _s.add(9)  #: R_OC now, row-major
 S_C_QCONJ = _s.add(4)  #: conjugate of q_OC now
+#: the wrench-free terms of the last evaluation of the rates (_deriv): F_I (3), m_d ^G g_v
+#: (3), w x v (3), w x I w (3), the orientation torque (3), sin dtheta (1)
+S_T = _s.add(16)
+S_K1_READY = _s.add(1)  #: 1.0: S_K's first stage is the rates at the state (_accelerations)
 # scratch
 S_K = _s.add(4 * 13)  #: RK4 stages
 S_YT = _s.add(13)  #: stage state
@@ -246,8 +251,9 @@ def _quaternion_torque(P, W, ro, e0, e1, e2, e3, w0, w1, w2):
 def _deriv(P, S, Y, yo, tau, out, oo):
     """Right-hand side at Y[yo:yo+13], stage time tau: eqs. (2)/(7), (4)/(10), (8), (9).
 
-    The wrench is S[S_F:S_F+6]. Writes d/dt of (p_OG, q_OG, v_OG_G, w_OG_G) to out[oo:oo+13]
-    and lowers S[S_SIN_LAST] to the Euler law's sin dtheta when that is smaller.
+    The wrench is S[S_F:S_F+6]. Writes the terms that do not depend on it to S_T, d/dt of
+    (p_OG, q_OG, v_OG_G, w_OG_G) to out[oo:oo+13] (_rates) and lowers S[S_SIN_LAST] to the
+    Euler law's sin dtheta when that is smaller.
     """
     if S[S_C_MOVING] != 0.0:
         _centre_at(S, tau)
@@ -276,25 +282,20 @@ def _deriv(P, S, Y, yo, tau, out, oo):
         c0, c1, c2 = _mv(P, P_D_P, b0, b1, b2)
         fi0, fi1, fi2 = k0 + c0, k1 + c1, k2 + c2
     g = P_MG_O
-    gG0, gG1, gG2 = _mtv(S, W, P[g], P[g + 1], P[g + 2])  # m_d ^G R_O g_v
-    m = P[P_M]
-    x0, x1, x2 = _cross(w0, w1, w2, v0, v1, v2)
-    F = S_F
-    # eq. (9): F_G; dv/dt = F_G / m_d - w x v (the body-frame derivative of eq. 8)
-    out[oo + 7] = ((S[F] - fi0) + gG0) / m - x0
-    out[oo + 8] = ((S[F + 1] - fi1) + gG1) / m - x1
-    out[oo + 9] = ((S[F + 2] - fi2) + gG2) / m - x2
+    T = S_T
+    S[T], S[T + 1], S[T + 2] = fi0, fi1, fi2
+    S[T + 3], S[T + 4], S[T + 5] = _mtv(S, W, P[g], P[g + 1], P[g + 2])  # m_d ^G R_O g_v
+    S[T + 6], S[T + 7], S[T + 8] = _cross(w0, w1, w2, v0, v1, v2)
     # eq. (4) / (10): orientation impedance, with w_rel_G = ^G w_G - ^G R_O ^O w_C
     if S[S_C_ROTATING] != 0.0:
         c0, c1, c2 = _mtv(S, W, S[S_C_W], S[S_C_W + 1], S[S_C_W + 2])
         wr0, wr1, wr2 = w0 - c0, w1 - c1, w2 - c2
     else:
         wr0, wr1, wr2 = w0, w1, w2
+    st = 1.0
     if P[P_EULER] != 0.0:
         _mtm(S, rc, S, W, S, W + 9)  # ^C R_G = R_OC^T R_OG
         t0, t1, t2, st = _euler_torque(P, S, W + 9, wr0, wr1, wr2)
-        if st < S[S_SIN_LAST]:
-            S[S_SIN_LAST] = st
     else:
         qc = S_C_QCONJ
         e0, e1, e2, e3 = _quat_mul(S[qc], S[qc + 1], S[qc + 2], S[qc + 3], q0, q1, q2, q3)
@@ -302,12 +303,10 @@ def _deriv(P, S, Y, yo, tau, out, oo):
         _mtm(S, W, S, rc, S, W + 9)  # ^G R_C = R_OG^T R_OC
         t0, t1, t2 = _quaternion_torque(P, S, W + 9, e0 * nr, e1 * nr, e2 * nr, e3 * nr,
                                         wr0, wr1, wr2)
-    # Euler's equation: dw/dt = I^-1 (n_G - w x I w + tau)
     i0, i1, i2 = _mv(P, P_I, w0, w1, w2)
-    y0, y1, y2 = _cross(w0, w1, w2, i0, i1, i2)
-    n0, n1, n2 = _mv(P, P_I_INV, (S[F + 3] - y0) + t0, (S[F + 4] - y1) + t1,
-                     (S[F + 5] - y2) + t2)
-    out[oo + 10], out[oo + 11], out[oo + 12] = n0, n1, n2
+    S[T + 9], S[T + 10], S[T + 11] = _cross(w0, w1, w2, i0, i1, i2)
+    S[T + 12], S[T + 13], S[T + 14], S[T + 15] = t0, t1, t2, st
+    _rates(P, S, out, oo)
     # eq. (8) kinematics: ^O p_dot_G = ^O R_G ^G p_dot_G; q_dot = q (x) (0, w) / 2
     out[oo], out[oo + 1], out[oo + 2] = r0, r1, r2
     out[oo + 3] = -0.5 * (q1 * w0 + q2 * w1 + q3 * w2)
@@ -317,14 +316,34 @@ def _deriv(P, S, Y, yo, tau, out, oo):
 
 
 @njit(cache=True, inline="always")
+def _rates(P, S, out, oo):
+    """dv/dt and dw/dt into out[oo+7:oo+13] from the terms at S_T and the wrench at S_F;
+    S_SIN_LAST lowered to the Euler law's sin dtheta when that is smaller."""
+    T, F, m = S_T, S_F, P[P_M]
+    # eq. (9): F_G; dv/dt = F_G / m_d - w x v (the body-frame derivative of eq. 8)
+    out[oo + 7] = ((S[F] - S[T]) + S[T + 3]) / m - S[T + 6]
+    out[oo + 8] = ((S[F + 1] - S[T + 1]) + S[T + 4]) / m - S[T + 7]
+    out[oo + 9] = ((S[F + 2] - S[T + 2]) + S[T + 5]) / m - S[T + 8]
+    # Euler's equation: dw/dt = I^-1 (n_G - w x I w + tau)
+    n0, n1, n2 = _mv(P, P_I_INV, (S[F + 3] - S[T + 9]) + S[T + 12],
+                     (S[F + 4] - S[T + 10]) + S[T + 13], (S[F + 5] - S[T + 11]) + S[T + 14])
+    out[oo + 10], out[oo + 11], out[oo + 12] = n0, n1, n2
+    if S[T + 15] < S[S_SIN_LAST]:
+        S[S_SIN_LAST] = S[T + 15]
+
+
+@njit(cache=True, inline="always")
 def _accelerations(P, S):
-    """S_ACC: dv_OG_G, dw_OG_G at the state (C now, the held wrench); S_SIN_LAST kept."""
+    """S_ACC: dv_OG_G, dw_OG_G at the state (C now, the held wrench); S_SIN_LAST kept. The
+    rates land in S_K, the first RK4 stage of the next step, which only has to apply its
+    wrench to the terms at S_T (the rates are affine in the wrench)."""
     sin_last = S[S_SIN_LAST]
-    _deriv(P, S, S, S_Y, 0.0, S, S_YT)
+    _deriv(P, S, S, S_Y, 0.0, S, S_K)
     S[S_SIN_LAST] = sin_last
     for i in range(3):
-        S[S_ACC + i] = S[S_YT + 7 + i]
-        S[S_ACC + 3 + i] = S[S_YT + 10 + i]
+        S[S_ACC + i] = S[S_K + 7 + i]
+        S[S_ACC + 3 + i] = S[S_K + 10 + i]
+    S[S_K1_READY] = 1.0
 
 
 @njit(cache=True)
@@ -333,15 +352,20 @@ def vim_step(P, S, F, fo):
 
     Classical RK4, P[P_SUBSTEPS] steps of h = P[P_H]; after each, q_OG is renormalised (sign
     w >= 0) and the time and C's clock advance by h. Then R_OG, C's pose, the singularity flag
-    and counter, and the accelerations at the new state.
+    and counter, and the accelerations at the new state. Those rates are the next step's first
+    stage with only the wrench changed (they are affine in it: _rates), so a period of one
+    substep evaluates eqs. (2)-(10) four times, not five.
     """
     for i in range(6):
         S[S_F + i] = F[fo + i]
     h = P[P_H]
     y, k, yt = S_Y, S_K, S_YT
     S[S_SIN_LAST] = 1.0
-    for _ in range(int(P[P_SUBSTEPS])):
-        _deriv(P, S, S, y, 0.0, S, k)
+    for sub in range(int(P[P_SUBSTEPS])):
+        if sub == 0 and S[S_K1_READY] != 0.0:  # the state's terms are those of the last
+            _rates(P, S, S, k)  # evaluation (_accelerations): only the wrench is new
+        else:
+            _deriv(P, S, S, y, 0.0, S, k)
         for i in range(13):
             S[yt + i] = S[k + i] * (0.5 * h) + S[y + i]
         _deriv(P, S, S, yt, 0.5 * h, S, k + 13)
