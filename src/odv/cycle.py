@@ -45,7 +45,7 @@ from odv.errors import ParameterError
 from odv.estimation import kernel as OK
 from odv.estimation.observer import HandlingWrenchObserver, ObserverParams
 from odv.robot import kernel as RK
-from odv.robot.ccall import borrowed
+from odv.robot.ccall import borrowed, f64_array
 from odv.robot.model import RobotModel
 from odv.spatial.kernel import cross, mtv, mv
 from odv.spatial.rotation import is_rotation
@@ -97,6 +97,11 @@ P_SIZE = P_PO + PO.PO_P_SIZE
 S_BAD, S_READY = 66, 67
 S_PO = 68  # the passivity observer's state (then its n joint rates, at S_SIZE)
 S_SIZE = S_PO + PO.PO_S_SIZE
+# CI: cycle_entry's first argument, in place of (W, O, RI): each array argument costs about
+# 55 ns of a call from Python. The workspace W's address and size, its offsets O (the nine
+# blocks of ControlCycle._adopt), then the robot's RI.
+CI_W, CI_NW, CI_O = 0, 1, 2
+CI_RI = CI_O + 10
 
 
 @njit(cache=True, inline="always")
@@ -143,10 +148,13 @@ def cycle_step(W, O, RI, q, qd, F):
 
 
 @njit(cache=True)
-def cycle_entry(W, O, RI, q, qd, F):
-    """:func:`cycle_step` after checking the inputs' lengths (n, n, 6): returns 0, or the
-    position (1, 2, 3) of the first argument of a wrong length (nothing is then run)."""
-    W, O, RI, q, qd, F = borrowed((W, O, RI, q, qd, F))
+def cycle_entry(CI, q, qd, F):
+    """:func:`cycle_step` on the workspace CI describes (ControlCycle's), after checking the
+    inputs' lengths (n, n, 6): returns 0, or the position (1, 2, 3) of the first argument of
+    a wrong length (nothing is then run)."""
+    CI, q, qd, F = borrowed((CI, q, qd, F))
+    W = f64_array(CI[CI_W], CI[CI_NW])
+    O, RI = CI[CI_O:CI_RI], CI[CI_RI:]
     n = RI[RK.I_N]
     if q.shape[0] != n:
         return 1
@@ -158,15 +166,15 @@ def cycle_entry(W, O, RI, q, qd, F):
     return 0
 
 
-def _bind_entry(W, O, RI) -> functools.partial:
+def _bind_entry(CI) -> functools.partial:  # noqa: ANN001 - an int64 array
     """:func:`cycle_entry` with the workspace bound. Its one version (float64 contiguous
     vectors) is loaded, or compiled, on the first call here, and compiling any other is then
     disabled: a call with another type is a TypeError, never a compile."""
     if not cycle_entry.signatures:
         v = np.zeros(1)
-        cycle_entry.compile((typeof(W), typeof(O), typeof(RI), typeof(v), typeof(v), typeof(v)))
+        cycle_entry.compile((typeof(CI), typeof(v), typeof(v), typeof(v)))
         cycle_entry.disable_compile()
-    return functools.partial(cycle_entry, W, O, RI)
+    return functools.partial(cycle_entry, CI)
 
 
 def _writable(a: Array) -> Array:
@@ -384,7 +392,9 @@ class ControlCycle:
             setattr(o, a, W[lo:hi])
         self.W, self.O = W, O
         self.O.setflags(write=False)
-        self._entry = _bind_entry(W, O, self.robot.RI)
+        CI = np.concatenate([[W.ctypes.data, W.size], O, self.robot.RI]).astype(np.int64)
+        CI.setflags(write=False)
+        self._entry = _bind_entry(CI)  # W stays alive with the cycle
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
         qc, qdc, _ = TS._s_targets(k.n, k.r)
         self._q_cmd, self._qd_cmd = k.S[qc:qc + k.n], k.S[qdc:qdc + k.n]
