@@ -75,46 +75,50 @@ def _startup(cache_dir: str) -> tuple[float, float]:
     return float(out[0]), float(out[1])
 
 
-def _kernel_loop_us(cycle, q, qd, F, n: int) -> float:
-    """Median cost of one cycle_step inside a compiled loop (no Python per cycle)."""
+def _kernel_loop_us(cycle, q, qd, F, n: int, chunk: int = 50) -> float:
+    """Median cost of one cycle_step inside a compiled loop (no Python per cycle), over
+    chunks of ``chunk`` cycles: a median, like the calls from Python, so that a chunk the
+    shared machine preempted does not count."""
     from numba import njit
 
     from odv.cycle import cycle_step
 
     @njit
-    def loop(W, O, RI, Q, QD, FF, n):
-        for k in range(n):
+    def loop(W, O, RI, Q, QD, FF, k0, n):
+        for k in range(k0, k0 + n):
             i = k % Q.shape[0]
             cycle_step(W, O, RI, Q[i], QD[i], FF[i])
 
     Q, QD, FF = np.array(q), np.array(qd), np.array(F)
-    loop(cycle.W, cycle.O, cycle.robot.RI, Q, QD, FF, 10)
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        loop(cycle.W, cycle.O, cycle.robot.RI, Q, QD, FF, n)
-        best = min(best, (time.perf_counter() - t0) / n * 1e6)
-    return best
+    args = (cycle.W, cycle.O, cycle.robot.RI, Q, QD, FF)
+    loop(*args, 0, 10)
+    pc = time.perf_counter_ns
+    ts = np.empty(n // chunk)
+    for j in range(ts.size):
+        t0 = pc()
+        loop(*args, j * chunk, chunk)
+        ts[j] = (pc() - t0) / chunk
+    return float(np.median(ts)) / 1e3
 
 
 def _call_cost_us(cycle, q, qd, F, n: int) -> float:
-    """Median cost from Python of a compiled call that does nothing with the same six
-    arguments as the cycle's (numba types each argument): the floor of any cycle from
-    Python."""
+    """Median cost from Python of a compiled call that does nothing with the same four
+    arguments as the cycle's entry (numba types and unboxes each argument): the floor of any
+    cycle from Python."""
     from numba import njit
 
     @njit
-    def noop(W, O, RI, a, b, c):
+    def noop(CI, a, b, c):
         return 0
 
     ts = np.empty(n)
     pc = time.perf_counter_ns
-    W, O, RI = cycle.W, cycle.O, cycle.robot.RI
+    CI = cycle.CI
     for k in range(n):
         i = k % len(q)
         a, b, c = q[i], qd[i], F[i]
         t0 = pc()
-        noop(W, O, RI, a, b, c)
+        noop(CI, a, b, c)
         ts[k] = pc() - t0
     return float(np.median(ts[WARM:])) / 1e3
 
@@ -137,7 +141,8 @@ def main() -> dict:
         q, qd, F = _inputs(q0, 10_000)
         cycle.reset(q0, F[0])
         out[label] = stats(_time_cycle(cycle, q, qd, F, N_FAST))
-        out[label]["compiled_loop_us"] = _kernel_loop_us(cycle, q, qd, F, 20_000)
+        cycle.reset(q0, F[0])  # the same cycles as from Python
+        out[label]["compiled_loop_us"] = _kernel_loop_us(cycle, q, qd, F, N_FAST)
         out[label]["call_floor_us"] = _call_cost_us(cycle, q, qd, F, 50_000)
     with tempfile.TemporaryDirectory() as cache:
         imp_cold, compile_s = _startup(cache)  # empty cache: numba compiles and stores

@@ -394,7 +394,8 @@ class ControlCycle:
         self.O.setflags(write=False)
         CI = np.concatenate([[W.ctypes.data, W.size], O, self.robot.RI]).astype(np.int64)
         CI.setflags(write=False)
-        self._entry = _bind_entry(CI)  # W stays alive with the cycle
+        self.CI = CI  # cycle_entry's first argument (W stays alive with the cycle)
+        self._entry = _bind_entry(CI)
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
         qc, qdc, _ = TS._s_targets(k.n, k.r)
         self._q_cmd, self._qd_cmd = k.S[qc:qc + k.n], k.S[qdc:qdc + k.n]
