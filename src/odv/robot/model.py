@@ -76,14 +76,19 @@ class RobotModel:
     """The nominal model of a robot arm from an MJCF file.
 
     ``joints``: names of the controlled joints in order (default: the joints the model's
-    motors drive, in actuator order). ``site``: the sensor frame E. ``object_body``: a body
+    motors drive, in actuator order). ``site``: the sensor frame E. ``geometry``: keep the
+    file's geoms (a simulated plant needs them; a controller's model does not, and
+    ``mj_kinematics`` places every geom at every evaluation: about 0.27 us of the SCARA's
+    0.41, 0.5 us on the 7-joint arm). Without it the geoms, contact pairs and sensors are
+    left out when the bodies' inertials do not come from the geoms (as in the packaged
+    models), which leaves every body's mass and inertia as they were. ``object_body``: a body
     rigidly attached at E whose inertial is the held object's nominal one (set with
     :meth:`set_object_inertial`); by default the body that carries site E if it is welded to
     its parent, else none.
     """
 
     def __init__(self, path: str = "scara", joints: tuple[str, ...] | None = None,
-                 site: str = "E") -> None:
+                 site: str = "E", geometry: bool = False) -> None:
         self.path = model_path(path)
         if self.path.endswith(".urdf"):  # the flange link named by ``site`` carries E
             from odv.robot.urdf import load_urdf
@@ -92,7 +97,7 @@ class RobotModel:
             site = "E"
         else:
             try:
-                self.model = mujoco.MjModel.from_xml_path(self.path)
+                self.model = _load_mjcf(self.path, geometry)
             except ValueError as err:  # MuJoCo's parser: one line
                 raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
                                      self.path) from None
@@ -254,6 +259,24 @@ class RobotModel:
         if axes.size == r:
             B = np.eye(6)[:, axes]
         return B
+
+
+def _load_mjcf(path: str, geometry: bool) -> mujoco.MjModel:
+    """The MJCF compiled, with its geoms, or without them (and without the contact pairs and
+    sensors that may name them) when no body's inertial comes from its geoms."""
+    spec = mujoco.MjSpec.from_file(path)
+    mode = spec.compiler.inertiafromgeom
+    from_geoms = mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or (
+        mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
+        and any(b.geoms and not b.explicitinertial for b in spec.bodies[1:]))
+    if geometry or from_geoms:
+        return spec.compile()
+    for element in [*spec.geoms, *spec.pairs, *spec.sensors]:
+        spec.delete(element)
+    try:
+        return spec.compile()
+    except ValueError:  # something else names a geom (a tendon's wrap): the file as it is
+        return mujoco.MjModel.from_xml_path(path)
 
 
 def _body_to_site(m: mujoco.MjModel, body: int, site: int) -> tuple[Array, Array]:

@@ -97,7 +97,7 @@ class Plant:
     ) -> None:
         self.physics_dt = val.positive("physics_dt", physics_dt, "s")
         integrator = val.one_of("integrator", integrator, INTEGRATORS)
-        self.robot = RobotModel(robot, site=site)  # the plant steps its own MjData
+        self.robot = RobotModel(robot, site=site, geometry=True)  # its own MjData
         self.model = m = self.robot.model
         self._qadr, self._dadr = self.robot.qadr, self.robot.dadr
         if testbed is not None and testbed.compliant_flange:
