@@ -12,7 +12,9 @@ Per kill, all in the robot's time (the log's clock, never wall-clock compute tim
   10 rad/s^2 and 5000 rad/s^3 on every joint) allow from the joint speeds at the detection,
   each joint's time-optimal jerk-limited stop (odv.driver.loop.stop_time_bound);
 * ``held_ms``: from the detection to held (the supervisor holding, every joint below
-  odv.driver.loop.HELD_QD for HELD_DWELL), and ``over_ms`` = held - bound.
+  odv.driver.loop.HELD_QD for HELD_DWELL), and ``over_ms`` = held - bound;
+* ``compute_us``: the wall time of the detection's period, its state in to the stop's torque
+  out (printed as a distribution, a noisy machine's figure; the rest is the robot's time).
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ from pathlib import Path
 import numpy as np
 
 KILLS = (300, 375, 450, 525, 600, 675, 750, 825, 900)  # periods after the start
-LOOPBACK_KILLS = (300, 450, 600, 750, 900)  # a fresh franky-sim scene each (~5 s)
+#: a fresh franky-sim scene each (~10 s); the fastest turn three times (a repeat: a kill
+#: lands on the same period of the robot's clock, which steps with the loop)
+LOOPBACK_KILLS = (300, 450, 600, 750, 750, 750, 900)
 DURATION = 1.1  # s
 
 
@@ -42,6 +46,7 @@ def stop_row(res, robot, where: str, k_kill: int) -> dict:
     return {"robot": where, "kill_period": k_kill, "cause": fault.cause,
             "fastest_joint_rad_s": float(np.abs(res.qd[k]).max()),
             "command_ms": float(res.t[k_cmd] - res.t[k]) * 1e3,
+            "compute_us": float(res.compute[k]) * 1e6,
             "bound_ms": bound * 1e3, "profile_ms": fault.value * 1e3,
             "held_ms": None if held is None else held * 1e3,
             "over_ms": None if held is None else (held - bound) * 1e3}
@@ -127,7 +132,8 @@ def main() -> int:
         sel = [r for r in rows if r["robot"] == where and r["over_ms"] is not None]
         if sel:
             print(f"{where} ({len(sel)} runs): detection to stop command (ms) "
-                  f"{_spread([r['command_ms'] for r in sel])}; held - bound (ms) "
+                  f"{_spread([r['command_ms'] for r in sel])}; that period's compute (us, "
+                  f"wall) {_spread([r['compute_us'] for r in sel])}; held - bound (ms) "
                   f"{_spread([r['over_ms'] for r in sel])}")
     out = Path("results/bench")
     out.mkdir(parents=True, exist_ok=True)

@@ -8,8 +8,10 @@ limits, the controller's bandwidth and the operator's arm impedance:
   HELD_QD for HELD_DWELL) comes no earlier than ``lower`` (the shortest time to shed the
   speed above HELD_QD, less the period within which the speeds are read) and after
   ``bound`` by at most ``allowance``: the period that sends the first stop torque, plus
-  2 / omega, the lag of a critically damped joint loop at the controller's bandwidth omega
-  behind its reference's ramp (the joints follow the profile through that loop);
+  2 / omega, two time constants of the joint loop that makes the joints follow the profile
+  (critically damped at the controller's bandwidth omega): the settling of the tracking
+  error the profile's end leaves (friction, which the stop's law does not compensate, and
+  the operator's pull);
 * ``force_bound``: how much the force between the hand and the object can change from the
   stop's start until the arm is held, when the arm stops along its path (every joint scaled
   by one profile, within the limits): the hand decelerates at most at

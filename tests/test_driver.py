@@ -262,6 +262,37 @@ def test_end_of_run_is_the_supervisors_joint_stop_then_the_hold():
     assert all(v == 0 for v in robot.run.plant.warnings().values())
 
 
+def test_end_of_run_through_the_position_interface_sends_the_stops_targets():
+    """fr3_mass through the position interface (odv's simulated joint servo): the end-of-run
+    joint stop goes out as joint targets, continuing from the last targets (no step for the
+    servo) and stopping within the FR3's joint acceleration limit (its model file's
+    10 rad/s^2: the targets' second difference, the switch included), constant once the
+    stop's profile is over; the servo then brings the arm to rest."""
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+
+    sc = load_scenario("fr3_mass", ['controller.interface="position"',
+                                    "supervisor.enabled=false", "run.duration=0.3"])
+    robot = SimRobot(sc)
+    res = run_driver(robot.cycle, robot, SimSensor(robot),
+                     DriverParams(duration=0.3, tare_time=0.0, hold_time=0.2, deadline=1e9))
+    (stop,) = res.events
+    dt, k = 0.001, 300
+    assert stop.cause == "end of run" and res.t[k] == pytest.approx(stop.time)
+    vel = np.diff(res.q_cmd, axis=0) / dt
+    assert np.abs(vel[k - 2]).max() > 0.1  # the targets were moving at the end
+    acc = np.abs(np.diff(vel[k - 3:], axis=0)) / dt
+    print(f"\ntargets at {np.abs(vel[k - 2]).max():.3f} rad/s at the end, stopped in "
+          f"{stop.value * 1e3:.1f} ms at up to {acc.max():.3f} rad/s^2")
+    assert acc.max() <= 10.0 * (1 + 1e-6)
+    done = k + int(np.ceil(stop.value / dt)) + 1
+    assert (res.q_cmd[done:] == res.q_cmd[done]).all()
+    assert not res.tau.any()  # targets went out, no torque
+    assert res.held_after(stop.time, mode="hold") is not None
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
 class _DriveFault:
     """A robot whose joint ``j``'s drive adds ``bias`` N m to every torque from period
     ``k0`` on (a motor or current-sensor fault)."""

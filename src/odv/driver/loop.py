@@ -377,7 +377,11 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
                 mode = unsup_mode
             try:
                 if position:
-                    robot.write_targets(cycle.q_cmd, cycle.qd_cmd)
+                    if holding and stopper.supervisor.joint_stop:  # the stop's own targets
+                        q_cmd, qd_cmd = stopper.joint_reference
+                    else:
+                        q_cmd, qd_cmd = cycle.q_cmd, cycle.qd_cmd
+                    robot.write_targets(q_cmd, qd_cmd)
                 else:
                     robot.write(tau)
             except Exception as err:
@@ -387,9 +391,11 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             res.t[k], res.compute[k], res.period[k] = t, t1 - t0, t0 - t_prev
             t_prev = t0
             res.mode[k], res.ft_seq[k] = mode, sensor.seq
-            res.q[k], res.qd[k], res.tau[k], res.F_m_E[k] = q, qd, tau, F
-            if position:
-                res.q_cmd[k] = cycle.q_cmd
+            res.q[k], res.qd[k], res.F_m_E[k] = q, qd, F
+            if position:  # targets went out, no torque (the joint stop computes one)
+                res.q_cmd[k], res.tau[k] = q_cmd, 0.0
+            else:
+                res.tau[k] = tau
             res.p_E_ref[k] = p_ref
             res.F_Ba_B_hat[k] = F_hat
             code = robot.log(k)

@@ -329,6 +329,12 @@ class SupervisedControlCycle:
     def mode(self) -> str:
         return self.supervisor.mode
 
+    @property
+    def joint_reference(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joint stop's reference of the last period: q_ref (rad), qd_ref (rad/s) (what
+        a position interface is sent during the joint stop and its hold)."""
+        return self._q_ref, self._qd_ref
+
     def stop(self, q_meas: ArrayLike, qd_meas: ArrayLike, t: float,
              cause: str = "end of run") -> None:
         """A planned stop (the motion is over): the stop a fault makes (the joint stop where
@@ -491,12 +497,17 @@ class SupervisedControlCycle:
             sup.begin_stop(self._t, mask, m[0:3], m[3:12], m[12:18], qd0, cause)
 
     def _reference_joints(self) -> None:
-        """The joints' reference at E's reference (pose and twist, self._X) near the measured
-        joints: q + J^+ e, qd + J^+ (V_ref - J qd), e the task error (odv.control.task_space:
-        [p_ref - p_OE; log(R_ref R_OE^T)]); the minimum-norm joint step (none in the null
-        space). Outside the 1 kHz path (a stop's start)."""
+        """The joints' reference into the joint stop's start: with the position interface its
+        last targets (the robot's servo follows them); else the joints at E's reference (pose
+        and twist, self._X) near the measured joints, q + J^+ e, qd + J^+ (V_ref - J qd), e
+        the task error (odv.control.task_space: [p_ref - p_OE; log(R_ref R_OE^T)]), the
+        minimum-norm joint step (none in the null space). Outside the 1 kHz path (a stop's
+        start)."""
         from odv.spatial.rotation import so3_log
 
+        if self.cycle.interface == "position":
+            self._q0s[:], self._qd0s[:] = self.cycle.q_cmd, self.cycle.qd_cmd
+            return
         st = self.cycle.robot.evaluate(self._q, self._qd)
         X = self._X
         e = np.concatenate([X[0:3] - st.p_OE, so3_log(X[3:12].reshape(3, 3) @ st.R_OE.T)])
