@@ -91,6 +91,21 @@ def test_bank_equals_scipy_lfilter(seed):
                                    rtol=1e-10, atol=1e-10)
 
 
+def test_bank_run_equals_scipy_lfilter_from_the_steady_state():
+    """A series through the bank from the steady state of its first sample: scipy's lfilter
+    with lfilter_zi scaled by that sample (the same filter, an independent implementation)."""
+    wn, zeta, dt = PAPER
+    cq, cs = discretise(q_filter(wn, zeta), dt), discretise(sq_filter(wn, zeta), dt)
+    t = np.arange(3000) * dt
+    u = np.column_stack([3.0 + np.sin(2 * np.pi * 2.0 * t) + np.random.default_rng(1).normal(
+        scale=0.3, size=t.size), -1.5 + 0.2 * t])
+    y = BiquadBank([cq[0], cs[0]], [cq[1], cs[1]]).run(u)
+    for i, (num, den) in enumerate((cq, cs)):
+        ref = sig.lfilter(num, den, u[:, i], zi=sig.lfilter_zi(num, den) * u[0, i])[0]
+        np.testing.assert_allclose(y[:, i], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    assert BiquadBank([cq[0]], [cq[1]]).run(np.zeros((0, 1))).shape == (0, 1)
+
+
 def test_bank_reset_to_steady_state_stays_put():
     wn, zeta, dt = PAPER
     cq, cs = discretise(q_filter(wn, zeta), dt), discretise(sq_filter(wn, zeta), dt)

@@ -64,6 +64,25 @@ def test_easy_estimate_misses_the_objects_inertia_along_ZB():
     assert m["estimate"]["fz"]["nrms_vs_filtered"] > 0.03
 
 
+def test_the_q_filtered_truth_is_scipys_lfilter_of_the_truth():
+    """metrics' reference: the true wrench through the observer's own discrete Q (eq. 23),
+    from the steady state of the first sample; scipy's lfilter of the same filter agrees."""
+    import scipy.signal as sig
+
+    from odv.estimation.filters import discretise, q_filter_coeffs
+
+    sc, res = _run("E2", duration=0.5)
+    obs = sc.observer
+    for c, i in (("fy", 7), ("fz", 8), ("nx", 9)):
+        num, den = discretise(q_filter_coeffs(obs.q_omega_n[i], obs.q_zeta[i]),
+                              sc.run.control_dt, obs.discretisation)
+        x = res.log[f"F_Ba_B_true_{c}"]
+        ref = sig.lfilter(num, den, x, zi=sig.lfilter_zi(num, den) * x[0])[0]
+        assert np.abs(ref).max() > 0.1
+        np.testing.assert_allclose(filtered_truth(res, c), ref, rtol=0,
+                                   atol=1e-12 * np.abs(ref).max())
+
+
 def test_e2_object_turns_about_C_like_the_virtual_disc(e2_realistic):
     sc, res, ideal = e2_realistic
     log = res.log

@@ -20,8 +20,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["byte_compile", "check_cache", "warm_up", "cache_files", "ensure_fresh_cache",
-           "guard_cache"]
+__all__ = ["byte_compile", "cache_dir", "check_cache", "warm_up", "cache_files",
+           "ensure_fresh_cache", "guard_cache"]
 
 
 def guard_cache() -> None:
@@ -117,6 +117,13 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
+def cache_dir() -> Path:
+    """Where odv keeps what it derives from its sources once (the stamp below, the filter
+    designs of odv.estimation.designs): odv's ``__pycache__``, or ``NUMBA_CACHE_DIR``."""
+    return (Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR")
+            else Path(__file__).parent / "__pycache__")
+
+
 def ensure_fresh_cache() -> bool:
     """Drop numba's cache when any source of odv changed since it was written; returns
     whether it did.
@@ -125,9 +132,7 @@ def ensure_fresh_cache() -> bool:
     calls from another file does (numba 0.68): after editing ``odv/control/task_space.py``,
     ``odv.cycle.cycle_step`` would still run the old controller from its cache. A digest of
     all of odv's sources, stamped beside the cache, catches that."""
-    root = Path(__file__).parent
-    stamp = (Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR")
-             else root / "__pycache__") / "odv_sources.sha1"
+    stamp = cache_dir() / "odv_sources.sha1"
     digest = _sources_digest()
     try:
         if stamp.read_text() == digest:

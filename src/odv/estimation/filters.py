@@ -5,18 +5,21 @@ highest power first (:func:`q_filter_coeffs`, :func:`sq_filter_coeffs`: what the
 uses), or as a python-control transfer function written as algebra on ``control.tf('s')``
 (:func:`q_filter`, :func:`sq_filter`: for analysis; python-control is imported on first use,
 it pulls in matplotlib). :func:`discretise` takes either and samples it with
-``scipy.signal.cont2discrete`` (the function python-control's ``sample_system`` calls; scipy
-is imported on first use too). The default method is the first-order hold ("foh", the
-triangle-hold equivalent): it is exact at DC, its phase error stays below 0.6 deg up to a
-quarter of the sample rate for the paper's numbers (omega_n = 2*pi*10 rad/s, zeta = 1.2,
-dt = 2 ms), and its magnitude error stays below 1 dB up to about 90 Hz (1.7 dB for Q, 2.1 dB
-for s*Q at 125 Hz). ``"fit"`` (:func:`fit_pair`) meets 1 dB and 5 deg to f_s/4 at the paper's
-numbers by moving the shared poles, at the cost of larger errors below 40 Hz and a looser
-sQ/Q cancellation; ``docs/observer.md`` compares all four and says why FOH stays the default.
+``scipy.signal.cont2discrete`` (the function python-control's ``sample_system`` calls),
+once per filter on a machine: scipy's result is kept on disk (:mod:`odv.estimation.designs`)
+and scipy.signal is imported only to compute a new one. The default method is the
+first-order hold ("foh", the triangle-hold equivalent): it is exact at DC, its phase error
+stays below 0.6 deg up to a quarter of the sample rate for the paper's numbers
+(omega_n = 2*pi*10 rad/s, zeta = 1.2, dt = 2 ms), and its magnitude error stays below 1 dB
+up to about 90 Hz (1.7 dB for Q, 2.1 dB for s*Q at 125 Hz). ``"fit"`` (:func:`fit_pair`)
+meets 1 dB and 5 deg to f_s/4 at the paper's numbers by moving the shared poles, at the cost
+of larger errors below 40 Hz and a looser sQ/Q cancellation; ``docs/observer.md`` compares
+all four and says why FOH stays the default.
 
 A :class:`BiquadBank` runs N independent second-order sections in transposed direct form II,
 vectorised over the channels, with preallocated buffers (the observer itself runs the same
-recursion in its compiled kernel, :mod:`odv.estimation.kernel`).
+recursion in its compiled kernel, :mod:`odv.estimation.kernel`); :meth:`BiquadBank.run` runs
+a whole series from the steady state, as the metrics' Q-filtered truth does.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from odv.errors import ParameterError
+from odv.estimation import designs
 
 if TYPE_CHECKING:
     import control as ct
@@ -107,12 +111,18 @@ def discretise(G: Filter, dt: float, method: str = "foh") -> tuple[Array, Array]
 def _sampled(num_s: tuple[float, ...], den_s: tuple[float, ...], dt: float, method: str
              ) -> tuple[Array, Array]:
     """:func:`discretise` by scipy, once per filter in a process (an observer samples the
-    same few filters on its twelve channels)."""
-    from scipy.signal import cont2discrete  # scipy.signal takes ~0.5 s to import
+    same few filters on its twelve channels), and once on this machine: scipy's result is
+    kept on disk (:mod:`odv.estimation.designs`), so a start does not import scipy.signal."""
 
-    numd, dend, _ = cont2discrete((np.array(num_s), np.array(den_s)), dt, method=method)
-    num = np.trim_zeros(np.atleast_1d(np.asarray(numd, dtype=float)).ravel(), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(dend, dtype=float)).ravel(), "f")
+    def sample() -> tuple[Array, Array]:
+        from scipy.signal import cont2discrete  # 0.5-1 s to import
+
+        numd, dend, _ = cont2discrete((np.array(num_s), np.array(den_s)), dt, method=method)
+        return numd, dend
+
+    numd, dend = designs.cached("cont2discrete", (num_s, den_s, dt, method), sample)
+    num = np.trim_zeros(numd, "f")
+    den = np.trim_zeros(dend, "f")
     if den.size > 3 or num.size > den.size:
         raise ValueError("discretise() handles proper filters of order <= 2")
     # Pad to z^2 / z^2 (leading zeros in num are delays in z^-1).
@@ -345,6 +355,17 @@ class BiquadBank:
         np.multiply(self._b2, u, out=s2)
         np.multiply(self._a2, y, out=t)
         s2 -= t  # s2 = b2 u - a2 y
+        return y
+
+    def run(self, u: ArrayLike) -> Array:
+        """The outputs (T, N) for the inputs ``u`` (T, N), from the steady state of ``u[0]``
+        (as the observer starts): :meth:`reset` then :meth:`step` on each row."""
+        u = np.asarray(u, dtype=float)
+        y = np.empty((u.shape[0], self.n))
+        if u.shape[0]:
+            self.reset(u[0])
+            for k in range(u.shape[0]):
+                self.step(u[k], y[k])
         return y
 
     def state(self) -> Array:

@@ -23,14 +23,16 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
-from odv.estimation.filters import discretise, q_filter_coeffs
+from odv.estimation.filters import BiquadBank, discretise, q_filter_coeffs
 from odv.experiments.runner import IdealResult, RunResult
 from odv.experiments.stability import verdict
 
 COMPONENTS = ("fy", "fz", "nx")  #: the planar SCARA's rendered components (eq. 27)
+_AXIS = {"fx": 0, "fy": 1, "fz": 2, "nx": 3, "ny": 4, "nz": 5}
 
 
 def quat_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
@@ -50,20 +52,26 @@ def _nrms(err: np.ndarray, ref: np.ndarray) -> float:
 
 def filtered_truth(result: RunResult, component: str) -> np.ndarray:
     """The true wrench component through the observer's discrete Q (same filter, same dt)."""
-    from scipy.signal import lfilter, lfilter_zi
+    return filtered_truths(result, (component,))[component]
 
+
+def filtered_truths(result: RunResult, components: Sequence[str]) -> dict[str, np.ndarray]:
+    """:func:`filtered_truth` of each component: the observer's sections Q_7..12 (eq. 23)
+    run on the truth by odv's own recursion (BiquadBank), from the steady state of the first
+    sample, as the observer starts."""
+    if not components:
+        return {}
     obs = result.scenario.observer
-    i = {"fx": 6, "fy": 7, "fz": 8, "nx": 9, "ny": 10, "nz": 11}[component]
     wn, zeta = np.asarray(obs.q_omega_n, dtype=float), np.asarray(obs.q_zeta, dtype=float)
-    num, den = discretise(q_filter_coeffs(float(wn[i]), float(zeta[i])),
-                          result.scenario.run.control_dt, obs.discretisation)
-    truth = result.log[f"F_Ba_B_true_{component}"]
-    # start at steady state on the first sample, as the observer does
-    zi = lfilter_zi(num, den) * (truth[0] if truth.size else 0.0)
-    return lfilter(num, den, truth, zi=zi)[0]
+    sections = [discretise(q_filter_coeffs(float(wn[6 + _AXIS[c]]), float(zeta[6 + _AXIS[c]])),
+                           result.scenario.run.control_dt, obs.discretisation)
+                for c in components]
+    bank = BiquadBank([n for n, _ in sections], [d for _, d in sections])
+    y = bank.run(np.column_stack([result.log[f"F_Ba_B_true_{c}"] for c in components]))
+    return {c: y[:, k] for k, c in enumerate(components)}
 
 
-def _vector_nrms(result: RunResult) -> dict:
+def _vector_nrms(result: RunResult, filtered: dict[str, np.ndarray]) -> dict:
     """The estimate's error as vectors, frame-invariant: rms |f_hat - Q f| / rms |f| for the
     rendered force components and the same for the moments (nan when none is rendered)."""
     log, out = result.log, {}
@@ -75,7 +83,7 @@ def _vector_nrms(result: RunResult) -> dict:
             continue
         truth = np.column_stack([log[f"F_Ba_B_true_{c}"] for c in cs])
         hat = np.column_stack([log[f"F_Ba_B_hat_{c}"] for c in cs])
-        filt = np.column_stack([filtered_truth(result, c) for c in cs])
+        filt = np.column_stack([filtered[c] for c in cs])
         ref = np.linalg.norm(truth, axis=1)
         out[kind] = {"rms_truth": _rms(ref),
                      "nrms_raw": _nrms(np.linalg.norm(hat - truth, axis=1), ref),
@@ -87,16 +95,17 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
     log = result.log
     out: dict = {"scenario": result.scenario.name, "estimator": result.scenario.observer.method}
     est = {}
+    filtered = filtered_truths(result, result.rendered)
     for c in result.rendered:
         truth = log[f"F_Ba_B_true_{c}"]
         hat = log[f"F_Ba_B_hat_{c}"]
         est[c] = {
             "rms_truth": _rms(truth),
             "nrms_raw": _nrms(hat - truth, truth),
-            "nrms_vs_filtered": _nrms(hat - filtered_truth(result, c), truth),
+            "nrms_vs_filtered": _nrms(hat - filtered[c], truth),
         }
     out["estimate"] = est
-    out["estimate_norm"] = _vector_nrms(result)
+    out["estimate_norm"] = _vector_nrms(result, filtered)
     dx = log["x_E"] - log["x_E_ref"]
     dy = log["y_E"] - log["y_E_ref"]
     dz = log["z_E"] - log["z_E_ref"]

@@ -1,0 +1,120 @@
+"""The filter designs kept on disk: bit for bit scipy's, computed once, and a file that cannot
+be read rebuilt with a warning (never a failure)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.signal as sig
+
+from odv.estimation import designs
+from odv.estimation.filters import _sampled, discretise, q_filter_coeffs, sq_filter_coeffs
+
+WN, ZETA, DT = 2 * np.pi * 10.0, 1.2, 0.002
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    """designs.json in a temporary directory, this process's copy and memo dropped."""
+    p = tmp_path / "designs.json"
+    monkeypatch.setattr(designs, "path", lambda: p)
+    designs.forget()
+    _sampled.cache_clear()
+    yield p
+    designs.forget()
+    _sampled.cache_clear()
+
+
+def _scipy(num_s, den_s, method="foh"):
+    numd, dend, _ = sig.cont2discrete((np.array(num_s), np.array(den_s)), DT, method=method)
+    return np.ravel(numd), np.ravel(dend)
+
+
+@pytest.mark.parametrize("method", ["foh", "zoh", "tustin"])
+def test_a_stored_design_is_scipys_bit_for_bit_in_a_new_process(store, method):
+    num_s, den_s = sq_filter_coeffs(WN, ZETA)
+    first = discretise((num_s, den_s), DT, method)
+    assert store.is_file()
+    designs.forget()
+    _sampled.cache_clear()
+    again = discretise((num_s, den_s), DT, method)  # read from the file
+    numd, dend = _scipy(num_s, den_s, method)
+    for got in (first, again):
+        np.testing.assert_array_equal(got[1], dend / dend[0])
+        np.testing.assert_array_equal(got[0][-numd.size:], numd / dend[0])
+
+
+def test_each_design_is_computed_once(store):
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return [np.array([1.0, 0.1]), np.array([1.0 / 3.0])]
+
+    a = designs.cached("test", (1.0, "x"), compute)
+    designs.forget()
+    b = designs.cached("test", (1.0, "x"), compute)
+    c = designs.cached("test", (1.0, "y"), compute)  # other inputs: another design
+    assert len(calls) == 2
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert b[1][0] == 1.0 / 3.0 and len(c) == 2
+
+
+def test_the_newest_designs_are_kept(store, monkeypatch):
+    monkeypatch.setattr(designs, "_MAX", 3)
+    for k in range(5):
+        designs.cached("test", (float(k),), lambda k=k: [np.array([k])])
+    kept = json.loads(store.read_text())["designs"]
+    assert [json.loads(key)[2][0] for key in kept] == [2.0, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("text", [
+    "", '{"format": 1, "designs": {"k": [[1.0, 2', "[1, 2, 3]\n",
+    '{"format": 1, "designs": {"k": [["a"]]}}\n', '{"format": 99, "designs": {}}\n',
+    "\x00\x01binary",
+])
+def test_an_unreadable_file_is_rebuilt_with_one_warning(store, capsys, text):
+    store.write_text(text)
+    num, den = discretise(q_filter_coeffs(WN, ZETA), DT)
+    err = capsys.readouterr().err
+    assert err.count("warning: odv: filter-design cache") == 1 and "rebuilt" in err
+    numd, dend = _scipy(*q_filter_coeffs(WN, ZETA))
+    np.testing.assert_array_equal(den, dend / dend[0])
+    doc = json.loads(store.read_text())  # rewritten whole, readable
+    assert doc["format"] == 1 and len(doc["designs"]) == 1
+
+
+def test_an_unwritable_place_leaves_the_designs_computed(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(designs, "path", lambda: tmp_path / "a-file" / "designs.json")
+    (tmp_path / "a-file").write_text("not a directory")
+    designs.forget()
+    _sampled.cache_clear()
+    try:
+        num, den = discretise(q_filter_coeffs(WN, ZETA), DT)
+    finally:
+        designs.forget()
+        _sampled.cache_clear()
+    np.testing.assert_array_equal(den, _scipy(*q_filter_coeffs(WN, ZETA))[1])
+    assert capsys.readouterr().err == ""
+
+
+def test_a_run_and_its_metrics_do_not_import_scipy_signal():
+    """With the designs stored (the first process stores them), building the cycle, the run,
+    the ideal-object run and the Q-filtered truth leave scipy.signal unimported."""
+    code = ("import sys\n"
+            "from odv.experiments.scenario import load_scenario\n"
+            "from odv.experiments.runner import run_scenario, simulate_ideal\n"
+            "from odv.experiments.metrics import filtered_truths\n"
+            "sc = load_scenario('E2', ['run.duration=0.05'])\n"
+            "r = run_scenario(sc)\n"
+            "simulate_ideal(sc)\n"
+            "filtered_truths(r, r.rendered)\n"
+            "print('scipy.signal' in sys.modules)\n")
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.strip() for _ in range(2)]
+    assert outs[1] == "False"
