@@ -238,6 +238,46 @@ def test_sigterm_stops_a_long_simulation(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["stderr.txt"]
 
 
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_figures_are_drawn_leaves_no_output_and_no_process(
+        tmp_path, signum, code):
+    """odv simulate draws its figures in a child process: a signal then (SIGINT as a
+    terminal sends it, to both; SIGTERM to odv alone) ends both, the partial output
+    removed."""
+    proc = _start(["simulate", "E2", "--set", "run.duration=2", "--out", "run"], tmp_path,
+                  "simulate E2: done")
+    if signum == signal.SIGINT:
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
+    assert proc.wait(timeout=30) == code
+    err = (tmp_path / "stderr.txt").read_text()
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"odv: stopped by {signal.Signals(signum).name}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stderr.txt"]
+    assert _session(proc) == []
+
+
+def test_a_failure_drawing_the_figures_is_one_line_and_nothing_is_written(tmp_path):
+    """An error in the figures' child process: one line, exit 1 (not the input's), no
+    output directory."""
+    code = ("import sys\n"
+            "import odv.experiments.figures as F\n"
+            "def broken(result):\n"
+            "    raise ValueError('no room for the legend')\n"
+            "F.fig13_png = broken\n"
+            "from odv.cli.main import main\n"
+            "sys.exit(main(['simulate', 'E2', '--set', 'run.duration=0.2', '--out', 'run']))\n")
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 1
+    last = p.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: write_figures failed in its child process: ValueError: "
+                           "no room for the legend (")
+    assert "Traceback" not in p.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_ctrl_c_stops_reproduce_and_its_workers(tmp_path):
     proc = _start(["reproduce", "--quick", "--out", "res"], tmp_path, "[2/")
     deadline = time.monotonic() + 60

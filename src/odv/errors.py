@@ -18,6 +18,9 @@ class ParameterError(ValueError):
         self.source = source
         super().__init__(self._text())
 
+    def __reduce__(self) -> tuple:  # pickled with its fields (to a child process and back)
+        return (ParameterError, (self.key, self.problem, self.value, self.source))
+
     def _text(self) -> str:
         head = f"{self.source}: " if self.source else ""
         got = "" if self.value is None else f" (got {_short(self.value)})"

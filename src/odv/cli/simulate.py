@@ -57,9 +57,11 @@ def _simulate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from odv.cli.progress import Progress
+    from odv.experiments import figures
     from odv.experiments.outputs import metrics_table, write_run
     from odv.experiments.runner import run_scenario, simulate_ideal
     from odv.experiments.scenario import load_scenario
+    from odv.forked import ForkedCall
     from odv.outdir import check_out_dir, staged
 
     check_overrides(args.overrides)
@@ -67,12 +69,14 @@ def _simulate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_out_dir(Path("results") / scenario.name if args.out is None else args.out)
     started = time.time()
-    with staged(out) as tmp:
+    # the figures are drawn in a child forked now: it imports matplotlib during the runs
+    with staged(out) as tmp, ForkedCall(prepare=figures.prepare) as child:
         bar = Progress(f"simulate {scenario.name}")
         result = run_scenario(scenario, progress=bar)
         bar.done("(diverged: " + result.divergence_reason + ")" if result.diverged else "")
         ideal = None if args.no_ideal else simulate_ideal(scenario)
-        metrics = write_run(tmp, result, ideal, animation=args.gif, started=started)
+        metrics = write_run(tmp, result, ideal, animation=args.gif, started=started,
+                            child=child)
     if args.log_viewer is not None and result.log.n > 0:
         from odv.experiments.viewer_log import write_recording
 

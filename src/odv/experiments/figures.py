@@ -25,6 +25,14 @@ def _pyplot() -> Any:
     return plt
 
 
+def prepare() -> None:
+    """Import what drawing needs (matplotlib's figure, its Agg canvas, Pillow's PNG writer):
+    0.3-0.5 s, spent ahead in a child process by ``odv simulate`` (odv.forked)."""
+    from matplotlib.backends import backend_agg  # noqa: F401
+    from matplotlib.figure import Figure  # noqa: F401
+    from PIL import PngImagePlugin  # noqa: F401
+
+
 def _figure(figsize: tuple[float, float], **margins: float) -> Any:
     """A figure on matplotlib's Agg canvas (no pyplot, no global state) with fixed margins
     (fractions of the figure, as ``subplots_adjust`` takes them): a fixed layout costs nothing

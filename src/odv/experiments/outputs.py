@@ -15,11 +15,15 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from odv.config import dumps_toml, to_mapping, write_atomic
 from odv.experiments.metrics import compute_metrics
 from odv.experiments.runner import IdealResult, RunResult
 from odv.outdir import PROVENANCE, provenance
+
+if TYPE_CHECKING:
+    from odv.forked import ForkedCall
 
 #: exit status of ``odv simulate`` for each outcome of a run
 EXIT_CODES = {"completed": 0, "diverged": 3, "oscillated": 4, "stopped": 5}
@@ -86,40 +90,57 @@ def write_run(
     animation: bool = False,
     started: float | None = None,
     video: bool = False,
+    child: ForkedCall | None = None,
 ) -> dict:
     """Write ``log.csv``, ``metrics.json`` (with the ``outcome``), the scenario's figures
-    (``video``: also ``video.mp4`` from MuJoCo's renderer, odv.experiments.video),
-    ``scenario.toml``, and last ``provenance.json`` (``started``: when the run began,
-    time.time()); returns the metrics."""
-    from odv.experiments import figures as F
-
+    (:func:`write_figures`; ``video``: also ``video.mp4`` from MuJoCo's renderer,
+    odv.experiments.video), ``scenario.toml``, and last ``provenance.json`` (``started``:
+    when the run began, time.time()); returns the metrics. ``child``: the figures are drawn
+    there (odv.forked) while this process writes the rest."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if figures and child is not None:
+        child.submit(write_figures, out, result, ideal, animation)
     metrics = compute_metrics(result, ideal)
     metrics["outcome"] = outcome(result, metrics)
     write_atomic(out / "scenario.toml", scenario_toml(result.scenario))
     write_atomic(out / "log.csv", result.log.to_csv())
     write_atomic(out / "metrics.json", to_json(metrics))
-    if figures and result.log.n > 1 and not F.is_planar(result):  # a 6- or 7-joint arm
+    if figures and child is None:
+        write_figures(out, result, ideal, animation)
+    if video and result.log.n > 1:
+        from odv.experiments.video import write_video
+
+        write_video(result, out / "video.mp4")
+    if figures and child is not None:
+        child.result()
+    write_atomic(out / PROVENANCE, provenance(time.time() if started is None else started,
+                                              outcome=metrics["outcome"]["status"]))
+    return metrics
+
+
+def write_figures(out: Path, result: RunResult, ideal: IdealResult | None = None,
+                  animation: bool = False) -> None:
+    """The run's figures into ``out``: Figs. 12-14 of the paper for the planar SCARA (and
+    ``animation``: a top view, ``top_view.gif``), the estimate at B and the hand's path
+    against the ideal object's for a 6- or 7-joint arm; none for a run of one sample."""
+    from odv.experiments import figures as F
+
+    if result.log.n <= 1:
+        return
+    if not F.is_planar(result):  # a 6- or 7-joint arm
         write_atomic(out / "estimate_at_B.png", F.estimate_3d_png(result))
         if ideal is not None:
             run, ide = F.hand_traces(result, ideal)
             write_atomic(out / "hand_vs_ideal.png", F.hand_paths_png(
                 f"{result.scenario.name}: the operator's hand on the rendered object and on "
                 "the ideal one", [(result.scenario.observer.method.upper(), "-", run)], ide))
-    elif figures and result.log.n > 1:
-        write_atomic(out / "fig12_estimate_along_ZB.png", F.fig12_png(result))
-        write_atomic(out / "fig13_estimate_at_H.png", F.fig13_png(result))
-        write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
-        if animation:
-            write_atomic(out / "top_view.gif", F.animation_gif(result))
-    if video and result.log.n > 1:
-        from odv.experiments.video import write_video
-
-        write_video(result, out / "video.mp4")
-    write_atomic(out / PROVENANCE, provenance(time.time() if started is None else started,
-                                              outcome=metrics["outcome"]["status"]))
-    return metrics
+        return
+    write_atomic(out / "fig12_estimate_along_ZB.png", F.fig12_png(result))
+    write_atomic(out / "fig13_estimate_at_H.png", F.fig13_png(result))
+    write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
+    if animation:
+        write_atomic(out / "top_view.gif", F.animation_gif(result))
 
 
 def metrics_table(rows: list[tuple[str, dict]]) -> str:
