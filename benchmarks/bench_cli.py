@@ -3,7 +3,8 @@
 * ``python -c "import odv.cycle"`` (the control cycle's import: numba, the kernels' cache
   loaded on first call only), beside ``python -c pass``; target <= 0.5 s;
 * ``odv simulate E2 --out DIR`` (the closed loop, its ideal-object run, metrics, log.csv and
-  figures) with the numba cache warm (one untimed run first); target <= 2 s;
+  figures, drawn in a child process) with the numba cache warm (one untimed run first);
+  target <= 2 s;
 * ``odv reproduce --out DIR`` (the main job; about a minute): only when ODV_BENCH_SUITE is not
   1 (``make bench`` sets it) or with ``--reproduce``; target <= 60 s on 2 cores.
 
@@ -105,8 +106,8 @@ def main(argv: list[str] | None = None) -> dict:
     if not do_reproduce:
         print("odv reproduce not timed (ODV_BENCH_SUITE=1; run with --reproduce)")
     print(f"load average {os.getloadavg()[0]:.1f} on {out['cpus']} CPUs (the targets are wall "
-          "times; the CPU time, user + system, is what the command needs of one core, less "
-          "sensitive to other jobs than its wall time)")
+          "times; the CPU time, user + system of the command and its child processes, is "
+          "less sensitive to other jobs than its wall time)")
     path = Path("results/bench/cli.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")

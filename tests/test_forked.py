@@ -74,6 +74,18 @@ def test_an_error_in_the_child_is_raised_in_the_parent_as_one_line(kind, error, 
         assert info.value.filename == "/out/log.csv"
 
 
+def _no_matplotlib() -> None:
+    raise ImportError("No module named 'matplotlib'")
+
+
+def test_a_failed_prepare_is_the_calls_error():
+    with ForkedCall(prepare=_no_matplotlib) as child:
+        child.submit(_where, 1.0)
+        with pytest.raises(ChildProcessError, match="_where failed in its child process: "
+                           "ImportError: No module named 'matplotlib'"):
+            child.result()
+
+
 def test_leaving_the_block_early_ends_the_child(tmp_path):
     marker = tmp_path / "written"
     with pytest.raises(KeyError), ForkedCall() as child:
@@ -89,6 +101,22 @@ def test_the_child_ignores_sigint_the_parent_handles_it():
     with ForkedCall() as child:
         child.submit(_ignore_sigint_then, 4.0)
         assert child.result() == 4.0
+
+
+def test_a_process_with_threads_runs_the_call_itself():
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        with ForkedCall(prepare=_prepare) as child:
+            child.submit(_where, 1.0)
+            pid, value, prepared = child.result()
+    finally:
+        stop.set()
+        other.join()
+    assert (pid, value, prepared) == (os.getpid(), 2.0, [])
 
 
 def test_a_killed_parent_leaves_no_child(tmp_path):

@@ -17,13 +17,15 @@ a partial output directory can be removed after it. If the parent is killed, the
 its next read of the pipe. An exception in the call is raised again by :meth:`result`: an
 OSError or a ParameterError as itself (the CLI reports either in one line), anything else as a
 ChildProcessError naming it, as does a child that ended without a result. Where fork is not
-available (Windows), the call runs in the parent, in :meth:`result`.
+available (Windows), or not safe (a process with other threads running), the call runs in the
+parent, in :meth:`result`.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import signal
+import threading
 import traceback
 from collections.abc import Callable
 from typing import Any
@@ -34,15 +36,18 @@ _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class ForkedCall:
-    """A child process forked at construction, running ``prepare()`` and then the one call
-    given to :meth:`submit`; :meth:`result` returns what it returned."""
+    """A child process forked at construction, running ``prepare()`` (a warm-up, such as
+    imports: the call must not need it) and then the one call given to :meth:`submit`;
+    :meth:`result` returns what it returned."""
 
     def __init__(self, prepare: Callable[[], object] | None = None) -> None:
         self._call: tuple | None = None
         self._proc: Any = None
         self._done = False
-        if "fork" not in mp.get_all_start_methods():
-            return
+        if ("fork" not in mp.get_all_start_methods() or mp.current_process().daemon
+                or threading.active_count() > 1):
+            return  # a daemonic process (a pool's worker) may not have children; a fork
+            # of a process with threads gets only this one, and the others' locks held
         ctx = mp.get_context("fork")
         self._conn, child_end = ctx.Pipe()
         # signals blocked across the fork: the child sets its own handlers before any arrives
@@ -111,18 +116,23 @@ def _child(conn: Any, parent_end: Any, prepare: Callable[[], object] | None,
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     parent_end.close()  # so that the parent's death is an end of file here
+    failed = None
     try:
         if prepare is not None:
             prepare()
+    except BaseException as exc:  # noqa: BLE001 - reported as the call's failure
+        failed = exc
+    try:
         fn, args, kwargs = conn.recv()
     except EOFError:  # the parent ended first
         return
     try:
+        if failed is not None:
+            raise failed
         reply: tuple = ("ok", fn(*args, **kwargs), "")
     except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
         frame = traceback.extract_tb(exc.__traceback__)[-1]
-        where = f"{frame.filename}:{frame.lineno}"
-        reply = ("error", exc, where)
+        reply = ("error", exc, f"{frame.filename}:{frame.lineno}")
     try:
         conn.send(reply)
     except (OSError, ValueError):  # the parent is gone

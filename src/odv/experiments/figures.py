@@ -26,11 +26,15 @@ def _pyplot() -> Any:
 
 
 def prepare() -> None:
-    """Import what drawing needs (matplotlib's figure, its Agg canvas, Pillow's PNG writer):
-    0.3-0.5 s, spent ahead in a child process by ``odv simulate`` (odv.forked)."""
-    from matplotlib.backends import backend_agg  # noqa: F401
-    from matplotlib.figure import Figure  # noqa: F401
-    from PIL import PngImagePlugin  # noqa: F401
+    """What the first figure of a process pays before it draws anything (matplotlib's
+    import, its fonts, the mathtext parser, the PNG writer: 0.35-0.5 s), paid ahead by
+    drawing a small figure; ``odv simulate`` does it in a child process during the runs
+    (odv.forked)."""
+    fig = _figure((1.0, 1.0), left=0.3, right=0.9, bottom=0.3, top=0.9)
+    ax = fig.add_subplot()
+    ax.plot([0.0, 1.0], [0.0, 1.0], label=r"$\hat f$")
+    ax.legend(fontsize=8)
+    _png(fig)
 
 
 def _figure(figsize: tuple[float, float], **margins: float) -> Any:
