@@ -202,6 +202,19 @@ def test_resume_runs_only_missing_points_and_keeps_rows(tmp_path):
     assert [r["point_index"] for r in read_points(out).to_pylist()] == list(range(6))
 
 
+def test_a_sweep_on_the_callers_process_pool_equals_a_serial_one(tmp_path):
+    """odv reproduce runs its sweeps on the pool of worker processes it runs everything on."""
+    from odv.experiments.pool import workers
+
+    text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0, 40]")
+    spec = load_spec(_spec(tmp_path, text))
+    with workers(2) as pool:
+        summary = run_sweep(spec, tmp_path / "pool", pool=pool)
+    assert (summary.ran, summary.failed, summary.lost) == (8, 0, 0)
+    run_sweep(spec, tmp_path / "serial", serial=True)
+    assert _same(_rows(tmp_path / "pool"), _rows(tmp_path / "serial"))
+
+
 def test_cli_sweep_and_maps(tmp_path, capsys):
     """The command on a local cluster of one worker, then --plot from the finished dataset."""
     text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0, 40]").replace(

@@ -25,7 +25,8 @@ from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
-__all__ = ["Q_HZ", "MARGINS", "FIDELITY_TARGET", "run_point", "study", "choose", "markdown"]
+__all__ = ["Q_HZ", "MARGINS", "FIDELITY_TARGET", "run_point", "points", "study", "choose",
+           "markdown"]
 
 #: the Q bandwidths of the study (Hz)
 Q_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0)
@@ -65,13 +66,18 @@ def run_point(name: str, q_hz: float, case: str, sets: tuple[str, ...], fidelity
             "tracking_band_m": v.tracking_band_m}
 
 
+def points(name: str = "E1_3D", q_hz: tuple[float, ...] = Q_HZ, margins: tuple = MARGINS,
+           duration: float | None = None) -> list[tuple]:
+    """The arguments of :func:`run_point` for every (Q bandwidth, case) run of ``name``."""
+    return [(name, q, label, sets, fid, duration) for q in q_hz for label, sets, fid in margins]
+
+
 def study(name: str = "E1_3D", q_hz: tuple[float, ...] = Q_HZ,
           margins: tuple = MARGINS, duration: float | None = None) -> list[dict[str, Any]]:
     """Every (Q bandwidth, case) run of ``name``, on every core: one row each."""
-    from odv.experiments.reproduce import _pool_map
+    from odv.experiments.pool import pool_map
 
-    return _pool_map(run_point, [(name, q, label, sets, fid, duration) for q in q_hz
-                                 for label, sets, fid in margins])
+    return pool_map(run_point, points(name, q_hz, margins, duration))
 
 
 def choose(rows: list[dict[str, Any]]) -> float | None:

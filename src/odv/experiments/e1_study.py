@@ -20,10 +20,12 @@ oscillating) over ``DURATION`` s. The studies, each a list of rows (dicts) for r
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from odv.experiments.pool import Pending, submit
 from odv.experiments.runner import HOLD_AFTER_STOP as HOLD_S
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import Scenario, load_scenario
@@ -94,33 +96,42 @@ def _run_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def run_jobs(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each job's row with its run's verdict, on every core."""
-    from odv.experiments.reproduce import _pool_map
+    return submit_jobs(jobs).get()
 
-    return _pool_map(_run_job, [(j,) for j in jobs])
+
+def submit_jobs(jobs: list[dict[str, Any]]) -> Pending:
+    """:func:`run_jobs`, queued on the worker pool (odv.experiments.pool)."""
+    return submit(_run_job, [(j,) for j in jobs])
 
 
 def _method(m: str) -> str:
     return f'observer.method="{m}"'
 
 
-def mass_delay_study(delays, masses, duration: float = DURATION) -> list[dict[str, Any]]:
-    jobs = [{"study": "mass_delay", "virtual_mass_kg": m_d, "mass_ratio": m_d / 1.12,
+def mass_delay_jobs(delays, masses, duration: float = DURATION) -> list[dict[str, Any]]:
+    return [{"study": "mass_delay", "virtual_mass_kg": m_d, "mass_ratio": m_d / 1.12,
              "delay_samples": d, "estimator": e, "duration": duration,
              "sets": [f"sensor.delay_samples={d}", _method(e)]}
             for m_d in masses for d in delays for e in ESTIMATORS]
-    return run_jobs(jobs)
 
 
-def conditions_study(q_hz, bandwidths, delays, duration: float = DURATION) -> list[dict]:
-    jobs = [{"study": "conditions", "q_hz": q, "bandwidth_hz": b, "delay_samples": d,
+def mass_delay_study(delays, masses, duration: float = DURATION) -> list[dict[str, Any]]:
+    return run_jobs(mass_delay_jobs(delays, masses, duration))
+
+
+def conditions_jobs(q_hz, bandwidths, delays, duration: float = DURATION) -> list[dict]:
+    return [{"study": "conditions", "q_hz": q, "bandwidth_hz": b, "delay_samples": d,
              "estimator": e, "duration": duration,
              "sets": [f"sensor.delay_samples={d}", _method(e),
                       f"observer.q_omega_n={2 * np.pi * q}", f"controller.bandwidth_hz={b}"]}
             for d in delays for q in q_hz for b in bandwidths for e in ESTIMATORS]
-    return run_jobs(jobs)
 
 
-def sensitivity_study(duration: float = DURATION, mechanisms=MECHANISMS) -> list[dict]:
+def conditions_study(q_hz, bandwidths, delays, duration: float = DURATION) -> list[dict]:
+    return run_jobs(conditions_jobs(q_hz, bandwidths, delays, duration))
+
+
+def sensitivity_jobs(duration: float = DURATION, mechanisms=MECHANISMS) -> list[dict]:
     jobs = []
     for label, (unit, levels, template) in mechanisms.items():
         for level in levels:
@@ -128,30 +139,59 @@ def sensitivity_study(duration: float = DURATION, mechanisms=MECHANISMS) -> list
                 jobs.append({"study": "sensitivity", "mechanism": label, "unit": unit,
                              "level": level, "estimator": e, "duration": duration,
                              "sets": [*template.format(level).split(";"), _method(e)]})
-    return run_jobs(jobs)
+    return jobs
+
+
+def sensitivity_study(duration: float = DURATION, mechanisms=MECHANISMS) -> list[dict]:
+    return run_jobs(sensitivity_jobs(duration, mechanisms))
+
+
+def passivity_jobs(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The jobs (or their rows) again with the passivity observer/controller on; ``without``
+    (the verdict without it) is filled in by :func:`without_reasons`."""
+    keep = ("study", "virtual_mass_kg", "delay_samples", "estimator", "q_hz",
+            "bandwidth_hz", "mechanism", "level", "unit", "duration")
+    return [{k: j[k] for k in keep if k in j} | {"sets": [*j["sets"], *PASSIVITY],
+                                                  "without": None} for j in jobs]
+
+
+def without_reasons(po_rows: list[dict[str, Any]], rows: list[dict[str, Any]]
+                    ) -> list[dict[str, Any]]:
+    """The passivity rows with ``without``: the reason of the same run without it (empty:
+    stable)."""
+    for po, r in zip(po_rows, rows, strict=True):
+        po["without"] = r["reason"]
+    return po_rows
 
 
 def passivity_study(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every row again with the passivity observer/controller on: the unstable ones (is each
     stopped or settled?) and the stable ones (``without`` empty: does it stop any?)."""
-    jobs = [dict(r, sets=[*r["sets"], *PASSIVITY], without=r["reason"]) for r in rows]
-    keep = ("study", "virtual_mass_kg", "delay_samples", "estimator", "q_hz",
-            "bandwidth_hz", "mechanism", "level", "unit", "duration", "sets", "without")
-    return run_jobs([{k: j[k] for k in keep if k in j} for j in jobs])
+    return without_reasons(run_jobs(passivity_jobs(rows)), rows)
 
 
 def passivity_only(quick: bool = False) -> dict[str, Any]:
     """The studies whose cases the passivity study repeats, the passivity study and the E1/E2
     fidelity with it off and on (what ``python -m odv.experiments.e1_study`` runs)."""
-    duration = 3.0 if quick else DURATION
-    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
-    masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
-    rows = (mass_delay_study(delays, masses, duration)
-            + conditions_study((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
-                               (15.0,) if quick else (5.0, 15.0, 30.0),
-                               (1, 20) if quick else (1, 5, 20), duration)
-            + sensitivity_study(duration, _mechanisms(quick)))
-    return {"passivity": passivity_study(rows), "passivity_fidelity": passivity_fidelity()}
+    duration, delays, masses = _grid(quick)
+    jobs = (mass_delay_jobs(delays, masses, duration) + _conditions(quick, duration)
+            + sensitivity_jobs(duration, _mechanisms(quick)))
+    fid = submit_passivity_fidelity()
+    rows, po = submit_jobs(jobs), submit_jobs(passivity_jobs(jobs))
+    return {"passivity": without_reasons(po.get(), rows.get()), "passivity_fidelity": fid.get()}
+
+
+def _grid(quick: bool) -> tuple[float, tuple[int, ...], tuple[float, ...]]:
+    """The run length, the sensor delays and the virtual masses of the studies."""
+    if quick:
+        return 3.0, (0, 5, 20), (15.0, 1.0)
+    return DURATION, (0, 2, 5, 10, 20, 40), (15.0, 3.0, 1.0, 0.5)
+
+
+def _conditions(quick: bool, duration: float) -> list[dict[str, Any]]:
+    return conditions_jobs((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
+                           (15.0,) if quick else (5.0, 15.0, 30.0),
+                           (1, 20) if quick else (1, 5, 20), duration)
 
 
 def _mechanisms(quick: bool) -> dict[str, tuple[str, tuple[float, ...], str]]:
@@ -185,9 +225,11 @@ def _fidelity_case(name: str, sets: tuple[str, ...]) -> dict[str, Any]:
 
 def passivity_fidelity() -> list[dict[str, Any]]:
     """E1 and E2 (default, realistic sensor) with the passivity observer off and on."""
-    from odv.experiments.reproduce import _pool_map
+    return submit_passivity_fidelity().get()
 
-    return _pool_map(_fidelity_case, [(n, s) for n in ("E1", "E2") for s in ((), PASSIVITY)])
+
+def submit_passivity_fidelity() -> Pending:
+    return submit(_fidelity_case, [(n, s) for n in ("E1", "E2") for s in ((), PASSIVITY)])
 
 
 def _spatial_inertia(m: float, p: np.ndarray, I_c: np.ndarray) -> np.ndarray:
@@ -229,26 +271,36 @@ def inertia_ratios(scenario: Scenario | None = None) -> dict[str, Any]:
             "largest_direction_vy_vz_wx": [float(x) for x in top]}
 
 
-def run_all(quick: bool = False) -> dict[str, Any]:
-    """Every study of this module (``quick``: short runs, small grids), with the criterion."""
+def start(quick: bool = False) -> Callable[[], dict[str, Any]]:
+    """Queue every run of :func:`run_all` on the worker pool (odv.experiments.pool), the
+    longest first; the function returned waits for them and returns what :func:`run_all`
+    does."""
     from odv.experiments.stability import DEFAULT_CRITERION
 
-    duration = 3.0 if quick else DURATION
-    delays = (0, 5, 20) if quick else (0, 2, 5, 10, 20, 40)
-    masses = (15.0, 1.0) if quick else (15.0, 3.0, 1.0, 0.5)
-    mass_rows = mass_delay_study(delays, masses, duration)
-    cond_rows = conditions_study((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
-                                 (15.0,) if quick else (5.0, 15.0, 30.0),
-                                 (1, 20) if quick else (1, 5, 20), duration)
-    sens_rows = sensitivity_study(duration, _mechanisms(quick))
-    po_rows = passivity_study(mass_rows + cond_rows + sens_rows)
+    duration, delays, masses = _grid(quick)
     light = tuple(m for m in masses if m < 15.0)
-    fidelity = fidelity_study(delays, light, duration)
-    return {"fidelity": fidelity, "criterion": dataclasses.asdict(DEFAULT_CRITERION),
-            "duration_s": duration,
-            "mass_and_delay": mass_rows, "filter_and_gains": cond_rows,
-            "sensitivity": sens_rows, "passivity": po_rows,
-            "passivity_fidelity": passivity_fidelity(), "inertia": inertia_ratios()}
+    fid_rows = submit_passivity_fidelity()
+    fidelity = submit_fidelity(delays, light, duration)
+    jobs = {"mass_and_delay": mass_delay_jobs(delays, masses, duration),
+            "filter_and_gains": _conditions(quick, duration),
+            "sensitivity": sensitivity_jobs(duration, _mechanisms(quick))}
+    every = [j for js in jobs.values() for j in js]
+    runs = {k: submit_jobs(js) for k, js in jobs.items()}
+    po = submit_jobs(passivity_jobs(every))
+
+    def finish() -> dict[str, Any]:
+        rows = {k: p.get() for k, p in runs.items()}
+        po_rows = without_reasons(po.get(), [r for rs in rows.values() for r in rs])
+        return {"fidelity": fidelity(), "criterion": dataclasses.asdict(DEFAULT_CRITERION),
+                "duration_s": duration, **rows, "passivity": po_rows,
+                "passivity_fidelity": fid_rows.get(), "inertia": inertia_ratios()}
+
+    return finish
+
+
+def run_all(quick: bool = False) -> dict[str, Any]:
+    """Every study of this module (``quick``: short runs, small grids), with the criterion."""
+    return start(quick)()
 
 
 def _cell(r: dict[str, Any]) -> str:
@@ -452,16 +504,21 @@ def _fidelity_variant(label: str, sets: tuple[str, ...], duration: float) -> dic
 def fidelity_study(delays, masses, duration: float = DURATION) -> dict[str, Any]:
     """E1's hand-path fidelity for each of FIDELITY_VARIANTS, and the mass-and-delay study
     again with FIDELITY_CANDIDATE (its stability margin against Table III's)."""
-    from odv.experiments.reproduce import _pool_map
+    return submit_fidelity(delays, masses, duration)()
 
-    rows = _pool_map(_fidelity_variant, [(k, v, duration) for k, v in
-                                          FIDELITY_VARIANTS.items()])
+
+def submit_fidelity(delays, masses, duration: float = DURATION
+                    ) -> Callable[[], dict[str, Any]]:
+    """:func:`fidelity_study` queued on the worker pool: the function returned waits."""
+    rows = submit(_fidelity_variant, [(k, v, duration) for k, v in FIDELITY_VARIANTS.items()])
     extra = list(FIDELITY_VARIANTS[FIDELITY_CANDIDATE])
     jobs = [{"study": "fidelity_margin", "virtual_mass_kg": m_d, "delay_samples": d,
              "estimator": e, "duration": duration,
              "sets": [f"sensor.delay_samples={d}", _method(e), *extra]}
             for m_d in masses for d in delays for e in ESTIMATORS]
-    return {"variants": rows, "candidate": FIDELITY_CANDIDATE, "margin": run_jobs(jobs)}
+    margin = submit_jobs(jobs)
+    return lambda: {"variants": rows.get(), "candidate": FIDELITY_CANDIDATE,
+                    "margin": margin.get()}
 
 
 def fidelity_markdown(fid: dict[str, Any], baseline: list[dict[str, Any]]) -> str:

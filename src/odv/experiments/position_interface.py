@@ -22,7 +22,8 @@ from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
 __all__ = ["E5_SCENARIOS", "E5_MASSES", "E5_SWEEP_MASSES", "E5_SWEEP", "E5_COLUMNS",
-           "box_overrides", "e5_comparison_rows", "e5_markdown"]
+           "box_overrides", "e5_comparison_rows", "comparison_jobs", "comparison_row",
+           "e5_markdown"]
 
 #: the torque-controlled rendering and the position-controlled one of the same object
 E5_SCENARIOS = ("E3_lift", "E5_position")
@@ -84,8 +85,17 @@ def e5_comparison_rows(duration: float | None = None, masses: tuple[float, ...] 
     virtual object: position in % of its excursion and in mm, orientation in mrad), E's
     tracking error (mm), the peak torque over its limit, when the run was stopped (nan: it
     ran to the end), the stability verdict and the MuJoCo warnings."""
-    from odv.experiments.reproduce import _pool_map
+    from odv.experiments.pool import pool_map
 
+    return pool_map(comparison_row, comparison_jobs(duration, masses, q_hz, servo_hz,
+                                                    scenarios, control_dt))
+
+
+def comparison_jobs(duration: float | None = None, masses: tuple[float, ...] = E5_MASSES,
+                    q_hz: float | None = None, servo_hz: float | None = None,
+                    scenarios: tuple[str, ...] = E5_SCENARIOS,
+                    control_dt: float | None = None) -> list[tuple]:
+    """The arguments of the runs of :func:`e5_comparison_rows` (the same parameters)."""
     jobs = []
     for mass in masses:
         for name in scenarios:
@@ -97,12 +107,18 @@ def e5_comparison_rows(duration: float | None = None, masses: tuple[float, ...] 
             if control_dt is not None:
                 ov.append(f"run.control_dt={control_dt}")
             jobs.append((name, ov, mass))
-    return _pool_map(_row, jobs)
+    return jobs
 
 
-def _row(name: str, overrides: list[str], mass: float) -> dict:
+def comparison_row(name: str, overrides: list[str], mass: float,
+                   clip: tuple | None = None) -> dict:
+    """One run's row; ``clip``: (path, seconds) of a video of the run's start."""
     sc = load_scenario(name, overrides)
     res = run_scenario(sc)
+    if clip is not None:
+        from odv.experiments.video import write_video
+
+        write_video(res, clip[0], max_seconds=clip[1])
     m = compute_metrics(res, simulate_ideal(sc))
     v = verdict(res)
     est, fid = m["estimate_norm"], m["fidelity"]

@@ -14,6 +14,7 @@ report's section.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from odv.config import write_atomic
 from odv.experiments.figures import hand_traces
 from odv.experiments.outputs import to_json, write_run
-from odv.experiments.position_interface import box_overrides
+from odv.experiments.position_interface import box_overrides, comparison_row
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
@@ -29,6 +30,8 @@ from odv.experiments.stability import verdict
 SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam")
 #: the scenarios of the observer-bandwidth study (odv.experiments.bandwidth_study)
 BANDWIDTH_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift")
+#: the scenarios of which odv reproduce shows a clip (videos/<name>.mp4)
+VIDEO_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam", "E5_position")
 DAMPED_WRIST = 0.1  #: N m s/rad: the operator's wrist damping of a case (twice the default)
 NO_BIAS = ["sensor.bias=[0, 0, 0, 0, 0, 0]"]
 #: (label, scenario, estimator, overrides, what the case shows)
@@ -52,13 +55,18 @@ _TRACE_EVERY = 10  #: every 10th logged sample goes back for the figures
 
 
 def _case(label: str, name: str, method: str, overrides: list[str], duration: float | None,
-          out: Path) -> dict:
-    """One closed-loop run and its ideal-object run: the row, and traces for the figure."""
+          out: Path, clip: tuple | None = None) -> dict:
+    """One closed-loop run and its ideal-object run: the row, and traces for the figure;
+    ``clip``: (path, seconds) of a video of the run's start."""
     sets = [*overrides, f'observer.method="{method}"']
     if duration is not None:
         sets.append(f"run.duration={duration}")
     sc = load_scenario(name, sets)
     res = run_scenario(sc)
+    if clip is not None:
+        from odv.experiments.video import write_video
+
+        write_video(res, clip[0], max_seconds=clip[1])
     ideal, ideal_vim = _ideal(sc)
     m = write_run(out / label, res, ideal, figures=False)
     v = verdict(res)
@@ -156,36 +164,61 @@ def _ideal(sc):
     return ideal, int(made[-1].singular_count) if made else 0
 
 
+def clip_paths(out: Path) -> list[Path]:
+    """Where :func:`start` writes the scenarios' clips (``clip_seconds`` given)."""
+    return [out / "videos" / f"{n}.mp4" for n in VIDEO_SCENARIOS]
+
+
+def start(out: Path, quick: bool = False, clip_seconds: float | None = None
+          ) -> Callable[[], dict]:
+    """Queue every run of :func:`study` on the worker pool (odv.experiments.pool), the
+    longest first; the function returned waits for them, writes the figures and
+    arms_3d.json and returns what :func:`study` does. ``clip_seconds``: also a clip of
+    that many seconds of each of ``VIDEO_SCENARIOS`` (:func:`clip_paths`), from the run of
+    the table (the scenario as it is: DOB, realistic sensor)."""
+    from odv.experiments import bandwidth_study
+    from odv.experiments.pool import submit
+    from odv.experiments.position_interface import E5_SWEEP, E5_SWEEP_MASSES, comparison_jobs
+
+    d = out / "arms_3d"
+    d.mkdir(parents=True, exist_ok=True)
+    duration = 3.0 if quick else None
+    clips = dict(zip(VIDEO_SCENARIOS, clip_paths(out), strict=True)) if clip_seconds else {}
+
+    def clip(name: str) -> tuple | None:
+        return (clips[name], clip_seconds) if name in clips else None
+
+    cases = submit(_case, [(c[0], c[1], c[2], c[3], duration, d,
+                            clip(c[1]) if c[0] == f"{c[1]}_dob" else None) for c in CASES])
+    e5 = submit(comparison_row, [(*j, clip(j[0])) for j in comparison_jobs(duration)])
+    q_study = {n: submit(bandwidth_study.run_point, bandwidth_study.points(
+        n, (10.0, 25.0) if quick else bandwidth_study.Q_HZ, duration=duration))
+        for n in (BANDWIDTH_SCENARIOS[:1] if quick else BANDWIDTH_SCENARIOS)}
+    masses = (1.0, 4.0) if quick else E5_SWEEP_MASSES
+    sweep = [submit(comparison_row, comparison_jobs(duration, masses, q, servo, names, dt))
+             for q, servo, names, dt in E5_SWEEP]
+
+    def finish() -> dict:
+        results = cases.get()
+        by_label = {r["row"]["label"]: r for r in results}
+        for s in SCENARIOS:
+            write_atomic(d / f"{s}.png", figure_png(s, by_label[f"{s}_dob"]["trace"],
+                                                    by_label[f"{s}_easy"]["trace"]))
+        found = {"cases": [r["row"] for r in results], "position_interface": e5.get(),
+                 "q_study": {n: p.get() for n, p in q_study.items()},
+                 "mass_sweep": [r for p in sweep for r in p.get()]}
+        write_atomic(out / "arms_3d.json", to_json(found))
+        return found
+
+    return finish
+
+
 def study(out: Path, quick: bool = False) -> dict:
     """Every case (in worker processes), the figures and arms_3d.json: the rows of the cases
     (``cases``), of E3 against E5 through the position interface (``position_interface``),
     of the observer-bandwidth study (``q_study``: rows by scenario) and of the virtual box's mass
     through both interfaces (``mass_sweep``). ``quick``: 3 s runs, smaller grids."""
-    from odv.experiments import bandwidth_study
-    from odv.experiments.position_interface import (
-        E5_SWEEP,
-        E5_SWEEP_MASSES,
-        e5_comparison_rows,
-    )
-    from odv.experiments.reproduce import _pool_map
-
-    d = out / "arms_3d"
-    d.mkdir(parents=True, exist_ok=True)
-    duration = 3.0 if quick else None
-    results = _pool_map(_case, [(c[0], c[1], c[2], c[3], duration, d) for c in CASES])
-    by_label = {r["row"]["label"]: r for r in results}
-    for s in SCENARIOS:
-        write_atomic(d / f"{s}.png", figure_png(s, by_label[f"{s}_dob"]["trace"],
-                                                by_label[f"{s}_easy"]["trace"]))
-    found = {"cases": [r["row"] for r in results],
-             "position_interface": e5_comparison_rows(duration),
-             "q_study": {n: bandwidth_study.study(n, (10.0, 25.0) if quick
-                                                  else bandwidth_study.Q_HZ, duration=duration)
-                         for n in (BANDWIDTH_SCENARIOS[:1] if quick else BANDWIDTH_SCENARIOS)},
-             "mass_sweep": [r for q, servo, names, dt in E5_SWEEP for r in e5_comparison_rows(
-                 duration, (1.0, 4.0) if quick else E5_SWEEP_MASSES, q, servo, names, dt)]}
-    write_atomic(out / "arms_3d.json", to_json(found))
-    return found
+    return start(out, quick)()
 
 
 def figure_png(name: str, dob: dict, easy: dict) -> bytes:

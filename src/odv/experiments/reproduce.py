@@ -11,6 +11,11 @@
 5. The rod identified in simulation, and E2 run with the identified parameters.
 6. The method on 6- and 7-joint arms in 3-D (odv.experiments.report_3d).
 7. ``report.md``: every figure, and each claim of the paper beside odv's result.
+
+Every run is made on one pool of worker processes for the whole command
+(odv.experiments.pool): the sweeps first, then all other runs queued at once, the longest
+first, while this process draws the figures of the results it has. The clips of the 3-D
+scenarios come from the runs of the report's table.
 """
 
 from __future__ import annotations
@@ -18,11 +23,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import shutil
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +35,7 @@ import numpy as np
 from odv.config import write_atomic
 from odv.experiments import report_3d
 from odv.experiments.outputs import metrics_table, to_json, write_run
+from odv.experiments.pool import Pending, submit
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import Scenario, load_scenario
 
@@ -44,26 +50,6 @@ SENSORS = {"ideal": IDEAL_SENSOR, "realistic": []}
 ESTIMATORS = ("dob", "easy")
 #: the runs with a video from MuJoCo's renderer (video.mp4 beside their figures)
 VIDEO_RUNS = ("E1_dob_realistic", "E2_dob_realistic")
-
-
-#: scenarios that get a short clip of their own (the 3-D arms)
-VIDEO_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam", "E5_position")
-
-
-def _scenario_video(name: str, seconds: float, out: Path) -> str:
-    """A short run of scenario ``name`` and its video ``out/videos/<name>.mp4``."""
-    from odv.experiments.video import write_video
-
-    res = run_scenario(_short(load_scenario(name), seconds))
-    return str(write_video(res, out / "videos" / f"{name}.mp4", max_seconds=seconds))
-
-
-def scenario_videos(out: Path, seconds: float, names=VIDEO_SCENARIOS) -> list[str]:
-    """The clips of those of ``names`` that are built-in scenarios, each in a worker."""
-    from odv.experiments.scenario import builtin_scenarios
-
-    known = [n for n in names if n in builtin_scenarios()]
-    return _pool_map(_scenario_video, [(n, seconds, out) for n in known]) if known else []
 
 
 def videos_markdown(out: Path, clips: list[str]) -> str:
@@ -94,26 +80,6 @@ def _short(scenario: Scenario, duration: float) -> Scenario:
     return scenario.replace(run=dataclasses.replace(scenario.run, duration=duration))
 
 
-def _pool_map(fn, jobs: list) -> list:
-    """``[fn(*job) for job in jobs]`` on every core (the runs are independent). On an
-    interrupt (Ctrl-C, SIGTERM) the workers are terminated at once, queued runs never start."""
-    workers = min(len(jobs), os.cpu_count() or 1)
-    if workers <= 1:
-        return [fn(*job) for job in jobs]
-    import signal
-
-    ctx = multiprocessing.get_context("spawn")
-    # the workers ignore Ctrl-C from their start (an ignored signal stays ignored across
-    # exec): the parent terminates them, so no worker prints a traceback
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        pool = ctx.Pool(workers)
-    finally:
-        signal.signal(signal.SIGINT, handler)
-    with pool:  # leaving it, normally or on an interrupt: terminate()
-        return pool.starmap(fn, jobs, chunksize=1)
-
-
 #: the shipped sweep specs (odv.sweep.specs) of the E1 studies, and their --quick versions
 STUDIES: dict[str, dict[str, list]] = {
     "delay_mass": {"sensor.delay_samples": [0, 5, 20], "virtual_object.mass": [15.0, 1.0]},
@@ -121,10 +87,11 @@ STUDIES: dict[str, dict[str, list]] = {
 QUICK_SET = ["run.duration=1.5"]
 
 
-def run_study(name: str, out: Path, quick: bool, client=None) -> tuple[list[dict], list[Path]]:
-    """A sweep spec shipped with odv, run afresh into ``out/sweeps/NAME`` on ``client`` (a
-    Dask client; None: serially): its rows, and its maps. ``quick``: fewer values, shorter
-    runs."""
+def run_study(name: str, out: Path, quick: bool) -> tuple[list[dict], Callable[[], list]]:
+    """A sweep spec shipped with odv, run afresh into ``out/sweeps/NAME`` on the worker pool
+    (odv.experiments.pool; none: in this process): its rows, and the function that draws
+    its maps (returning their paths). ``quick``: fewer values, shorter runs."""
+    from odv.experiments.pool import current
     from odv.sweep import load_spec, read_points, run_sweep
     from odv.sweep.plot import MapRequest, write_maps
 
@@ -133,9 +100,9 @@ def run_study(name: str, out: Path, quick: bool, client=None) -> tuple[list[dict
         spec = spec.restricted(STUDIES[name], QUICK_SET)
     where = out / "sweeps" / spec.name
     shutil.rmtree(where, ignore_errors=True)  # the report is made of this code's runs
-    run_sweep(spec, where, client=client, serial=client is None)
-    maps = write_maps(where, spec, MapRequest.from_args(spec, None, None, None, [], None))
-    return read_points(where).to_pylist(), maps
+    run_sweep(spec, where, pool=current(), serial=True)
+    request = MapRequest.from_args(spec, None, None, None, [], None)
+    return read_points(where).to_pylist(), lambda: write_maps(where, spec, request)
 
 
 def _verdict_row(r: dict) -> dict:
@@ -148,42 +115,27 @@ def _verdict_row(r: dict) -> dict:
             "reason": r["reason"] or r["error"]}
 
 
-def easy_instability_study(out: Path, quick: bool, client=None) -> tuple[list[dict], list]:
+def easy_instability_study(out: Path, quick: bool) -> tuple[list[dict], Callable]:
     """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass (the
     sweep spec ``delay_mass``)."""
-    rows, maps = run_study("delay_mass", out, quick, client)
+    rows, maps = run_study("delay_mass", out, quick)
     m = load_scenario("E1").observer.mass
     return [{"virtual_mass_kg": r["virtual_object.mass"],
              "mass_ratio": r["virtual_object.mass"] / m,
              "delay_samples": r["sensor.delay_samples"], **_verdict_row(r)} for r in rows], maps
 
 
-def e1_conditions_study(out: Path, quick: bool, client=None) -> tuple[list[dict], list]:
+def e1_conditions_study(out: Path, quick: bool) -> tuple[list[dict], Callable]:
     """E1 as in Table III (m_d = 15 kg): does the easy estimate go unstable for another Q
     bandwidth or controller bandwidth, at a given sensor delay? (the sweep spec
     ``e1_easy_vs_dob``)"""
     from odv.sweep import load_spec
 
-    rows, maps = run_study("e1_easy_vs_dob", out, quick, client)
+    rows, maps = run_study("e1_easy_vs_dob", out, quick)
     delay = load_spec("e1_easy_vs_dob").base.sensor.delay_samples
     return [{"q_hz": round(r["observer.q_omega_n"] / (2 * np.pi), 9),
              "bandwidth_hz": r["controller.bandwidth_hz"], "delay_samples": delay,
              **_verdict_row(r)} for r in rows], maps
-
-
-def _sweep_client():
-    """A Dask local cluster on this machine's cores for the sweeps, if Dask is installed
-    (else the sweeps run in this process)."""
-    import contextlib
-    import importlib.util
-
-    if importlib.util.find_spec("distributed") is None:
-        _say("      (Dask not installed: the sweeps run in this process; "
-             "pip install 'odv[sweep]' for all cores)")
-        return contextlib.nullcontext()
-    from odv.sweep.engine import dask_client
-
-    return dask_client(None, None)
 
 
 def sweeps_markdown(maps: list[Path], out: Path) -> str:
@@ -229,7 +181,11 @@ def _features_case(label: str, delay: int, duration: float) -> dict:
 
 def features_study(duration: float, delays) -> list[dict]:
     """E2: tracking and stability with each controller feature on, at several sensor delays."""
-    return _pool_map(_features_case, [(f, d, duration) for d in delays for f in FEATURES])
+    return submit_features(duration, delays).get()
+
+
+def submit_features(duration: float, delays) -> Pending:
+    return submit(_features_case, [(f, d, duration) for d in delays for f in FEATURES])
 
 
 def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal,
@@ -294,18 +250,29 @@ def provenance_markdown(prov: str) -> str:
 
 
 def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
-    from odv.analysis import write_one_dof_results
+    from odv.experiments.pool import workers
     from odv.sweep.store import require_pyarrow
 
     require_pyarrow()  # the E1 studies are sweeps (before any work)
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")
-    from odv.experiments.e1_study import inertia_ratios
+    # the workers render the videos offscreen: MuJoCo reads MUJOCO_GL when it is imported
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    with workers():  # one pool for every stage: each worker starts once
+        return _stages(out, quick)
 
-    inertia = inertia_ratios()  # E1 on the map: translation, and the coupled direction
+
+def _stages(out: Path, quick: bool) -> Path:
+    """The sweeps first, then every other run queued at once on the workers (the longest
+    first); this process takes the results in the report's order, drawing the figures
+    while the workers go on."""
+    from odv.analysis import write_one_dof_results
+    from odv.experiments import e1_study
+    from odv.experiments.pool import cores
+
+    t0 = time.perf_counter()
+    _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")  # while the workers start
+    inertia = e1_study.inertia_ratios()  # E1 on the map: translation, the coupled direction
     write_one_dof_results(out / "one_dof", points=(
         ("E1, translation (m_d/m = 13)", 15.0 / 1.12, 1, "^"),
         (f"E1, coupled sway-yaw ({1 / inertia['largest']:.1f})", 1 / inertia["largest"], 1,
@@ -314,49 +281,51 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
          1 / inertia["largest_with_hand"], 1, "D")))
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
-    _say("[2/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"
-         + ("" if _videos() else " (no videos: pip install 'odv[video]')"))
-    # the workers render the videos offscreen: MuJoCo reads MUJOCO_GL when it is imported
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    duration = 3.0 if quick else None
-    jobs = []
-    for name in ("E1", "E2"):
-        sc0 = load_scenario(name)
-        ideal = simulate_ideal(sc0, duration)
-        jobs += [(name, sensor, method, duration, ideal, out)
-                 for sensor in SENSORS for method in ESTIMATORS]
-    runs = dict(_pool_map(_main_run, jobs))
-    clips = scenario_videos(out, 2.0 if quick else 6.0) if _videos() else []
-
-    _say("[3/7] when does the easy estimate go unstable? (E1 over delay and virtual mass)")
-    with _sweep_client() as client:
-        easy_rows, maps = easy_instability_study(out, quick, client)
-        cond_rows, cond_maps = e1_conditions_study(out, quick, client)
+    _say(f"[2/7] the E1 studies as sweeps, over delay and virtual mass and over the Q and "
+         f"controller bandwidths ({cores()} worker processes)")
+    easy_rows, easy_maps = easy_instability_study(out, quick)
+    cond_rows, cond_maps = e1_conditions_study(out, quick)
     write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
                                                          "filter_and_gains": cond_rows}))
-    from odv.experiments import e1_study
 
-    study = e1_study.run_all(quick)
-    write_atomic(out / "e1_stability.json", to_json(study))
+    videos = _videos()
+    ident = submit(identification_case, [(3.0 if quick else 6.0,)])
+    duration = 3.0 if quick else None
+    ideal = {name: simulate_ideal(load_scenario(name), duration) for name in ("E1", "E2")}
+    main = submit(_main_run, [(name, sensor, method, duration, ideal[name], out)
+                              for name in ideal for sensor in SENSORS for method in ESTIMATORS])
+    arms_3d = report_3d.start(out, quick, (2.0 if quick else 6.0) if videos else None)
+    features = submit_features(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
+    e1 = e1_study.start(quick)
+    maps = easy_maps() + cond_maps()  # while the workers run
 
-    _say("[4/7] disturbance cancellation and handling-force compensation (E2)")
-    feat_rows = features_study(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
+    _say("[3/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"
+         + ("" if videos else " (no videos: pip install 'odv[video]')"))
+    runs = dict(main.get())
+
+    _say("[4/7] the method on 6- and 7-joint arms in 3-D")
+    arms = arms_3d()
+    clips = [str(p) for p in report_3d.clip_paths(out)] if videos else []
+
+    _say("[5/7] disturbance cancellation and handling-force compensation (E2)")
+    feat_rows = features.get()
     write_atomic(out / "controller_features.json", to_json(feat_rows))
 
-    _say("[5/7] identification of the rod, and E2 with the identified parameters")
-    ident = identification_case(3.0 if quick else 6.0)
+    _say("[6/7] identification of the rod, and E2 with the identified parameters")
+    ident = ident.get()[0]
     write_atomic(out / "identification.json", to_json(ident))
 
-    _say("[6/7] the method on 6- and 7-joint arms in 3-D")
-    arms = report_3d.study(out, quick)
+    _say("[7/7] when does the easy estimate go unstable? (E1 over delay, virtual mass, "
+         "bandwidths, testbed options, with the passivity observer)")
+    study = e1()
+    write_atomic(out / "e1_stability.json", to_json(study))
 
-    _say("[7/7] report.md")
     summary = {"runs": runs, "e1_stability": study, "controller_features": feat_rows,
                "identification": ident, "arms_3d": arms}
     write_atomic(out / "summary.json", to_json(summary))
     write_atomic(out / "report.md", report_markdown(one_dof, runs, study, feat_rows, quick)
                  + ident_markdown(ident) + report_3d.markdown(arms) + videos_markdown(out, clips)
-                 + sweeps_markdown(maps + cond_maps, out))
+                 + sweeps_markdown(maps, out))
     _say(f"done in {time.perf_counter() - t0:.0f} s")
     return out / "report.md"
 

@@ -53,13 +53,16 @@ def job(spec: SweepSpec, point: Point) -> Job:
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, serial: bool = False, client: Any = None,
-              progress: ProgressFn | None = None, flush_s: float = 2.0) -> Summary:
+              pool: Any = None, progress: ProgressFn | None = None,
+              flush_s: float = 2.0) -> Summary:
     """Run the points of ``spec`` that ``out`` does not hold yet; append each as it ends.
 
     ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); else a
     local cluster of ``workers`` processes (default: this machine's cores), one thread each.
     ``serial``: run in this process, without Dask (the reference a distributed sweep equals).
     ``client``: a Dask client to use (several sweeps on one cluster).
+    ``pool``: a multiprocessing pool of the caller's to run the points on, without Dask (a
+    program that runs more than sweeps on its workers: odv reproduce).
     """
     require_pyarrow()
     t0 = time.perf_counter()
@@ -69,7 +72,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
     if client is not None:
         context = _given(client)
     else:  # no cluster to start when every point is done
-        context = dask_client(scheduler, workers) if todo and not serial else _given(None)
+        local = serial or pool is not None or not todo
+        context = _given(None) if local else dask_client(scheduler, workers)
     with context as client:
         store.create()
         summary = Summary(Path(out), spec.n_points, spec.n_points - len(todo))
@@ -98,8 +102,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
             progress(ok, 0, len(todo))
         try:
             if client is None:
-                for j in todo:
-                    finished(run_point(j))
+                for row in (map if pool is None else pool.imap_unordered)(run_point, todo):
+                    finished(row)
             else:
                 _distributed(client, spec, todo, finished)
         finally:

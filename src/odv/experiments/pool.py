@@ -1,0 +1,94 @@
+"""Independent runs on every core: one pool of worker processes for a whole command.
+
+A spawned worker costs about a second of CPU before its first run (it imports odv and loads
+numba's compiled kernels from the cache), so ``odv reproduce`` starts one pool for all its
+stages (:func:`workers`) and every :func:`pool_map` and :func:`submit` inside it uses that
+pool; outside, each :func:`pool_map` starts and ends a pool of its own. The pool's queue is
+first in, first out: what is submitted first runs first, so a command submits its longest
+runs first and waits for the results in the order it needs them.
+
+On an interrupt (Ctrl-C, SIGTERM) the workers are terminated at once and queued runs never
+start; the workers ignore Ctrl-C (the parent terminates them), so none prints a traceback.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import multiprocessing.pool
+import os
+import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+_current: multiprocessing.pool.Pool | None = None
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        os.cpu_count() or 1
+
+
+def _start(processes: int) -> multiprocessing.pool.Pool:
+    ctx = multiprocessing.get_context("spawn")
+    # an ignored signal stays ignored across exec: the workers start ignoring Ctrl-C
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return ctx.Pool(processes)
+    finally:
+        signal.signal(signal.SIGINT, handler)
+
+
+@contextmanager
+def workers(processes: int | None = None) -> Iterator[multiprocessing.pool.Pool | None]:
+    """One pool of ``processes`` workers (default: one per core) for every map and submit
+    inside; terminated on leaving (normally or on an interrupt). On one core: no pool, the
+    runs are made in this process. Nested, the outer pool serves."""
+    global _current
+    n = processes or cores()
+    if _current is not None or n <= 1:
+        yield _current
+        return
+    pool = _start(n)
+    _current = pool
+    try:
+        with pool:  # leaving it: terminate()
+            yield pool
+    finally:
+        _current = None
+
+
+def current() -> multiprocessing.pool.Pool | None:
+    """The pool of the enclosing :func:`workers`, if any."""
+    return _current
+
+
+def pool_map(fn: Callable[..., Any], jobs: list[tuple]) -> list:
+    """``[fn(*job) for job in jobs]`` on every core (the runs are independent)."""
+    if _current is not None:
+        return _current.starmap(fn, jobs, chunksize=1)
+    n = min(len(jobs), cores())
+    if n <= 1:
+        return [fn(*job) for job in jobs]
+    with workers(n) as pool:
+        assert pool is not None
+        return pool.starmap(fn, jobs, chunksize=1)
+
+
+class Pending:
+    """Runs submitted to the pool: :meth:`get` waits for them and returns their results in
+    the jobs' order (without a pool they are made by :meth:`get`)."""
+
+    def __init__(self, fn: Callable[..., Any], jobs: list[tuple]) -> None:
+        self.fn, self.jobs = fn, jobs
+        self._async = None if _current is None else _current.starmap_async(fn, jobs,
+                                                                            chunksize=1)
+
+    def get(self) -> list:
+        return pool_map(self.fn, self.jobs) if self._async is None else self._async.get()
+
+
+def submit(fn: Callable[..., Any], jobs: list[tuple]) -> Pending:
+    """``fn(*job)`` for each job, queued on the enclosing pool without waiting."""
+    return Pending(fn, jobs)
