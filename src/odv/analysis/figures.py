@@ -1,4 +1,5 @@
-"""Figures of the 1-DOF analysis (matplotlib imported lazily, Agg backend, PNG bytes out)."""
+"""Figures of the 1-DOF analysis (matplotlib imported lazily, its Agg canvas without pyplot,
+fixed layouts, PNG bytes out)."""
 
 from __future__ import annotations
 
@@ -18,21 +19,31 @@ _LABELS = {
 }
 
 
-def _pyplot() -> Any:
-    import matplotlib
+def figure(figsize: tuple[float, float], **margins: float) -> Any:
+    """A figure on matplotlib's Agg canvas (no pyplot, no global state) with fixed margins
+    (fractions of the figure, as ``subplots_adjust`` takes them): a fixed layout costs
+    nothing where a tight layout measures every text first."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=figsize)
+    fig.subplots_adjust(**margins)
+    return fig
 
-    return plt
+
+def png(fig: Any, dpi: int = 120) -> bytes:
+    """The figure as PNG bytes (zlib level 1: 4x faster to encode than the default level 6,
+    files about 1.3x larger)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
+    return buf.getvalue()
 
 
 def bode_png(result: Result, title: str, f_hz: np.ndarray | None = None) -> bytes:
     """Gain [dB re 1 m/N] and phase [deg] of V, V_easy, V_DOB from f_a to x (Figs. 7, 8)."""
-    plt = _pyplot()
     f = np.logspace(-2, 2, 800) if f_hz is None else np.asarray(f_hz)
     w = 2 * np.pi * f
-    fig, (ax_g, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    fig = figure((7, 6), left=0.12, right=0.975, top=0.945, bottom=0.085, hspace=0.1)
+    ax_g, ax_p = fig.subplots(2, 1, sharex=True)
     for name, style in (("V", "k-"), ("easy", "r--"), ("dob", "b-.")):
         loop = result[name]
         x = 1j * w if not result.dt else np.exp(1j * w * result.dt)
@@ -50,7 +61,7 @@ def bode_png(result: Result, title: str, f_hz: np.ndarray | None = None) -> byte
     ax_g.legend(fontsize=7)
     for ax in (ax_g, ax_p):
         ax.grid(True, which="both", alpha=0.3)
-    return _save(plt, fig)
+    return png(fig)
 
 
 #: the paper's operating points on the map: (label, m_d/m, extra delay N in samples, marker);
@@ -62,12 +73,14 @@ def stability_map_png(smap: StabilityMap, points=PAPER_POINTS) -> bytes:
     """One panel per implementation: stable / unstable over (m_d/m, delay) in two colours of
     cividis (readable with any colour vision and in grey), a colour bar naming them, and
     ``points`` (label, m_d/m, extra delay N, marker) marked on every panel."""
-    plt = _pyplot()
+    from matplotlib import colormaps
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    cmap = ListedColormap([plt.get_cmap("cividis")(0.1), plt.get_cmap("cividis")(0.9)])
+    cividis = colormaps["cividis"]
+    cmap = ListedColormap([cividis(0.1), cividis(0.9)])
     norm = BoundaryNorm([-0.5, 0.5, 1.5], 2)
-    fig, axes = plt.subplots(1, len(MAP_LOOPS), sharey=True, figsize=(13, 4.6))
+    fig = figure((13, 4.6), left=0.055, right=0.935, top=0.87, bottom=0.115, wspace=0.1)
+    axes = fig.subplots(1, len(MAP_LOOPS), sharey=True)
     delay_ms = (1 + smap.delays) * smap.dt * 1e3
     mesh = None
     for ax, name in zip(axes, MAP_LOOPS, strict=True):
@@ -87,15 +100,4 @@ def stability_map_png(smap: StabilityMap, points=PAPER_POINTS) -> bytes:
         f"Renderable virtual masses (Z-width), 1-DOF loops of Table I (m = {smap.mass:g} kg), "
         f"dt = {smap.dt * 1e3:g} ms"
     )
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def _save(plt: Any, fig: Any) -> bytes:
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig)
