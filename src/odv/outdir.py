@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import functools
 import json
 import os
 import shutil
@@ -117,19 +118,13 @@ def provenance(started: float, argv: list[str] | None = None, **extra: object) -
     """``provenance.json`` for an output begun at ``started`` (time.time())."""
     from odv import __version__
 
-    versions: dict[str, str | None] = {}
-    for dist in ("numpy", "scipy", "numba", "mujoco", "matplotlib", "control"):
-        try:
-            versions[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            versions[dist] = None
     doc = {
         "command": ["odv", *(argv if argv is not None else COMMAND if COMMAND is not None
                              else sys.argv[1:])],
         "odv": __version__,
         "commit": _commit(),
         "python": sys.version.split()[0],
-        "versions": versions,
+        "versions": dict(_versions()),
         "date": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(
             timespec="seconds"),
         "wall_time_s": round(time.time() - started, 3),
@@ -138,9 +133,23 @@ def provenance(started: float, argv: list[str] | None = None, **extra: object) -
     return json.dumps(doc, indent=2) + "\n"
 
 
+@functools.cache
+def _versions() -> tuple[tuple[str, str | None], ...]:
+    """The versions of odv's main dependencies (read once per process: about 15 ms each)."""
+    def version(dist: str) -> str | None:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return None
+
+    return tuple((d, version(d)) for d in ("numpy", "scipy", "numba", "mujoco", "matplotlib",
+                                           "control"))
+
+
+@functools.cache
 def _commit() -> str | None:
     """The git commit of odv's sources (with ``-dirty`` for uncommitted changes), when odv
-    runs from a git checkout; else None."""
+    runs from a git checkout; else None. Asked once per process (a ``git`` process)."""
     src = Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "-C", str(src), "describe", "--always", "--dirty",
