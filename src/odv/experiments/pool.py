@@ -17,6 +17,7 @@ import multiprocessing
 import multiprocessing.pool
 import os
 import signal
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -52,6 +53,7 @@ def workers(processes: int | None = None) -> Iterator[multiprocessing.pool.Pool 
         return
     pool = _start(n)
     _current = pool
+    _tally.update(queued=0, done=0)
     try:
         with pool:  # leaving it: terminate()
             yield pool
@@ -76,17 +78,45 @@ def pool_map(fn: Callable[..., Any], jobs: list[tuple]) -> list:
         return pool.starmap(fn, jobs, chunksize=1)
 
 
+#: runs queued on the current pool and finished, for progress lines (odv reproduce)
+_tally = {"queued": 0, "done": 0}
+
+
+def progress() -> tuple[int, int]:
+    """(finished, queued) runs on the current pool."""
+    return _tally["done"], _tally["queued"]
+
+
+def _finished(_: Any) -> None:  # in the pool's result thread
+    _tally["done"] += 1
+
+
 class Pending:
     """Runs submitted to the pool: :meth:`get` waits for them and returns their results in
     the jobs' order (without a pool they are made by :meth:`get`)."""
 
     def __init__(self, fn: Callable[..., Any], jobs: list[tuple]) -> None:
         self.fn, self.jobs = fn, jobs
-        self._async = None if _current is None else _current.starmap_async(fn, jobs,
-                                                                            chunksize=1)
+        self._async = None if _current is None else [
+            _current.apply_async(fn, job, callback=_finished) for job in jobs]
+        if _current is not None:
+            _tally["queued"] += len(jobs)
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for the runs to end; whether they have."""
+        if self._async is None:
+            return True
+        deadline = time.monotonic() + timeout
+        for r in self._async:
+            r.wait(max(0.0, deadline - time.monotonic()))
+            if not r.ready():
+                return False
+        return True
 
     def get(self) -> list:
-        return pool_map(self.fn, self.jobs) if self._async is None else self._async.get()
+        if self._async is None:
+            return pool_map(self.fn, self.jobs)
+        return [r.get() for r in self._async]
 
 
 def submit(fn: Callable[..., Any], jobs: list[tuple]) -> Pending:

@@ -35,7 +35,7 @@ import numpy as np
 from odv.config import write_atomic
 from odv.experiments import report_3d
 from odv.experiments.outputs import metrics_table, to_json, write_run
-from odv.experiments.pool import Pending, submit
+from odv.experiments.pool import Pending, current, submit
 from odv.experiments.runner import run_scenario, simulate_ideal
 from odv.experiments.scenario import Scenario, load_scenario
 
@@ -91,7 +91,6 @@ def run_study(name: str, out: Path, quick: bool) -> tuple[list[dict], Callable[[
     """A sweep spec shipped with odv, run afresh into ``out/sweeps/NAME`` on the worker pool
     (odv.experiments.pool; none: in this process): its rows, and the function that draws
     its maps (returning their paths). ``quick``: fewer values, shorter runs."""
-    from odv.experiments.pool import current
     from odv.sweep import load_spec, read_points, run_sweep
     from odv.sweep.plot import MapRequest, write_maps
 
@@ -262,13 +261,25 @@ def _reproduce(out_dir: str | Path, quick: bool = False) -> Path:
         return _stages(out, quick)
 
 
+def _progress_until(done: int, every_s: float = 10.0) -> None:
+    """A line every ``every_s`` seconds until ``done`` runs of the pool have ended."""
+    from odv.experiments.pool import progress
+
+    t = time.monotonic()
+    while progress()[0] < done and current() is not None:
+        time.sleep(0.2)
+        if time.monotonic() - t >= every_s:
+            t = time.monotonic()
+            _say("      {} of {} runs done".format(*progress()))
+
+
 def _stages(out: Path, quick: bool) -> Path:
     """The sweeps first, then every other run queued at once on the workers (the longest
     first); this process takes the results in the report's order, drawing the figures
     while the workers go on."""
     from odv.analysis import write_one_dof_results
     from odv.experiments import e1_study
-    from odv.experiments.pool import cores
+    from odv.experiments.pool import cores, progress
 
     t0 = time.perf_counter()
     _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")  # while the workers start
@@ -294,9 +305,14 @@ def _stages(out: Path, quick: bool) -> Path:
     ideal = {name: simulate_ideal(load_scenario(name), duration) for name in ("E1", "E2")}
     main = submit(_main_run, [(name, sensor, method, duration, ideal[name], out)
                               for name in ideal for sensor in SENSORS for method in ESTIMATORS])
+    queued = [progress()[1]]  # the runs queued up to the end of each stage
     arms_3d = report_3d.start(out, quick, (2.0 if quick else 6.0) if videos else None)
+    queued.append(progress()[1])
     features = submit_features(2.0 if quick else 6.0, (1, 5) if quick else (1, 3, 8, 20, 40))
+    queued.append(progress()[1])
     e1 = e1_study.start(quick)
+    queued.append(progress()[1])
+    _say(f"      {queued[-1]} runs queued on the workers, the longest first")
     maps = easy_maps() + cond_maps()  # while the workers run
 
     _say("[3/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"
@@ -304,6 +320,7 @@ def _stages(out: Path, quick: bool) -> Path:
     runs = dict(main.get())
 
     _say("[4/7] the method on 6- and 7-joint arms in 3-D")
+    _progress_until(queued[1])
     arms = arms_3d()
     clips = [str(p) for p in report_3d.clip_paths(out)] if videos else []
 
@@ -317,6 +334,7 @@ def _stages(out: Path, quick: bool) -> Path:
 
     _say("[7/7] when does the easy estimate go unstable? (E1 over delay, virtual mass, "
          "bandwidths, testbed options, with the passivity observer)")
+    _progress_until(queued[3])
     study = e1()
     write_atomic(out / "e1_stability.json", to_json(study))
 
