@@ -83,9 +83,118 @@ def test_the_stiff_hinge_limit_cycle_is_called_unstable_though_the_run_never_sto
 def test_the_default_runs_are_called_stable(name):
     res = run_scenario(load_scenario(name))
     v = verdict(res)
-    assert v.stable and v.conclusive and v.reason == ""
+    assert v.stable and v.conclusive and v.reason == "" and not v.growing
     assert v.run_length_s == pytest.approx(10.0)
     assert v.torque_band_ratio < 0.5 * v.criterion.torque_band_ratio
+    assert not v.growth_rate_per_s >= 0.5 * v.criterion.growth_rate  # NaN: never above floors
+
+
+# ---------------------------------------------------------------- growth below the band
+DT_G = 0.001
+
+
+def _hand_log(p_dev, theta_dev, p_ideal, theta_ideal):
+    """A log whose hand is the ideal hand (position p_ideal (n, 3) m, turned theta_ideal
+    about Z_O) moved by p_dev (n, 3) and turned theta_dev (n,) more about Z_O, and the ideal
+    run; everything else at rest. Returns (log, ideal)."""
+    from odv.experiments.runner import IdealResult
+
+    n = p_dev.shape[0]
+    log = _log(np.zeros((n, 3)), dt=DT_G)
+    t = log["t"].copy()
+
+    def quat_z(a):
+        return np.column_stack([np.cos(a / 2), 0 * a, 0 * a, np.sin(a / 2)])
+
+    p_H = p_ideal + p_dev
+    for i, c in enumerate("xyz"):
+        log.data[:n, log.index[f"{c}_H"]] = p_H[:, i]
+    q_H = quat_z(theta_ideal + theta_dev)
+    for i, c in enumerate("wxyz"):
+        log.data[:n, log.index[f"q{c}_H"]] = q_H[:, i]
+    return log, IdealResult(t, p_ideal, quat_z(theta_ideal), theta_ideal)
+
+
+def _growing(sigma, f=3.0, duration=8.0, A=2e-3, what="position"):
+    """The hand off an ideal one at rest by A exp(sigma t) sin(2 pi f t) along X_O (m) or
+    about Z_O (rad)."""
+    t = DT_G * np.arange(1, int(round(duration / DT_G)) + 1)
+    x = A * np.exp(sigma * t) * np.sin(2 * np.pi * f * t)
+    zero3, zero = np.zeros((t.size, 3)), np.zeros(t.size)
+    if what == "position":
+        return _hand_log(np.column_stack([x, zero, zero]), zero, zero3, zero)
+    return _hand_log(zero3, x, zero3, zero)
+
+
+@pytest.mark.parametrize("what,A", [("position", 2e-3), ("orientation", 0.02)])
+def test_an_oscillation_growing_faster_than_the_threshold_is_flagged_at_its_rate(what, A):
+    # windows of 1 s hold whole periods at 3 Hz and start half a period apart, where sin^2
+    # is the same: the RMS about the mean grows by exactly exp(sigma) per window
+    log, ideal = _growing(0.5, A=A, what=what)
+    v = verdict(log, tau_limit=LIMIT, ideal=ideal)
+    c = v.criterion
+    assert v.bounded and v.growing and v.oscillating and not v.stable
+    assert v.growth_rate_per_s == pytest.approx(0.5, rel=1e-3)
+    # every window above the floor from the first: growth 0.5-1.5 ... 3.5-4.5 s
+    assert v.onset_s == pytest.approx(c.skip_s)
+    assert v.detection_s == pytest.approx(c.skip_s + (c.growth_windows + 1) * c.growth_window_s)
+    assert f"growing oscillation (hand {what} against the ideal object, 0.50 /s)" in v.reason
+
+
+def test_slower_growth_decay_and_growth_below_the_floor_are_not_flagged():
+    for sigma in (0.2, 0.0, -0.3):  # 2 cm: above the floor to the end
+        log, ideal = _growing(sigma, A=0.02)
+        v = verdict(log, tau_limit=LIMIT, ideal=ideal)
+        assert v.stable and not v.growing, (sigma, v.reason)
+        assert v.growth_rate_per_s == pytest.approx(sigma, abs=1e-3)
+    # growing at 1 /s but from 1 um: 25 um after 8 s, below the 1 mm floor
+    log, ideal = _growing(1.0, A=1e-6)
+    v = verdict(log, tau_limit=LIMIT, ideal=ideal)
+    assert v.stable and np.isnan(v.growth_rate_per_s)
+    # the same growth from 0.1 mm is flagged once four windows in a row are above the floor:
+    # the RMS over [a, a + 1] of A e^t sin is A e^a sqrt((e^2 - 1) / 4) = 1.26 A e^a, 0.57 mm
+    # for the window from 1.5 s and 1.5 mm for the one from 2.5 s
+    log, ideal = _growing(1.0, A=1e-4)
+    v = verdict(log, tau_limit=LIMIT, ideal=ideal)
+    assert v.growing and v.onset_s == pytest.approx(2.5) and v.detection_s == pytest.approx(6.5)
+
+
+def test_a_large_bounded_motion_is_not_growth():
+    """The ideal hand lifts 0.3 m and turns 1 rad, minimum-jerk in 2 s, and back; the hand
+    lags it by 50 ms, sits 5 mm and 0.05 rad off it and rings at 2 Hz with 5 mm and 0.05 rad
+    that never grow: a large deviation that rises and falls with the motion, not growth."""
+    t = DT_G * np.arange(1, 10001)
+
+    def min_jerk(t, t0, T):
+        s = np.clip((t - t0) / T, 0.0, 1.0)
+        return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+    def intent(t):
+        return min_jerk(t, 0.5, 2.0) - min_jerk(t, 5.0, 2.0)
+
+    zero = np.zeros(t.size)
+    p_ideal = np.column_stack([zero, zero, 0.3 * intent(t)])
+    ring = np.sin(2 * np.pi * 2.0 * t)
+    p_dev = np.column_stack([0.005 + 0.005 * ring, zero, 0.3 * (intent(t - 0.05) - intent(t))])
+    th_dev = 0.05 + 0.05 * ring + (intent(t - 0.05) - intent(t))
+    log, ideal = _hand_log(p_dev, th_dev, p_ideal, intent(t))
+    assert np.abs(p_dev[:, 2]).max() > 0.01  # a deviation of centimetres during the lift
+    v = verdict(log, tau_limit=LIMIT, ideal=ideal)
+    assert v.stable and not v.growing, v.reason
+    assert v.growth_rate_per_s < 0.5 * v.criterion.growth_rate
+
+
+def test_e3_lifts_growing_turn_is_called_unstable():
+    """E3_lift (the 1 kg box on the 6-joint arm, DOB): the hand's tilt about X_O, a 3.2 Hz
+    mode, grows by about 1.6 per second from the start; left to run on, the arm diverges
+    (joint speed) at 10.8 s. The easy estimate's run does not grow."""
+    res = run_scenario(load_scenario("E3_lift", ["run.duration=5.5"]))
+    assert not res.diverged
+    v = verdict(res)
+    assert v.bounded and v.growing and not v.stable
+    assert "hand orientation" in v.reason
+    assert 0.35 < v.growth_rate_per_s < 0.6
+    assert v.detection_s == pytest.approx(5.5)
 
 
 def test_port_energy_is_the_integral_of_the_hands_power():

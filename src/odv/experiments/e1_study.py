@@ -77,6 +77,7 @@ def run_case(sets: tuple[str, ...], m_d: float | None = None, duration: float = 
             "hold_max_joint_speed": _hold_speed(res),
             "torque_band_ratio": v.torque_band_ratio, "saturation_fraction":
             v.saturation_fraction, "port_power_W": v.port_power_W,
+            "growth_rate_per_s": v.growth_rate_per_s, "growing": v.growing,
             "run_length_s": v.run_length_s}
 
 
@@ -310,7 +311,7 @@ def _cell(r: dict[str, Any]) -> str:
     if not r["bounded"]:
         t = r["divergence_time_s"]
         return f"diverged at {t:.2f} s" if t is not None else "diverged"
-    return f"limit cycle from {r['onset_s']:.1f} s"
+    return f"{'growing' if r.get('growing') else 'limit cycle'} from {r['onset_s']:.1f} s"
 
 
 def _pair(rows: list[dict[str, Any]], **key: Any) -> tuple[str, str]:
@@ -345,6 +346,22 @@ def paper_pattern(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def _growth_margin(study: dict[str, Any], crit: Any) -> str:
+    """The stable runs' largest growth of the hand's deviation from the ideal object, against
+    the criterion's threshold (a sentence)."""
+    rows = [r for k in ("mass_and_delay", "filter_and_gains", "sensitivity")
+            for r in study[k] if r["stable"]]
+    rates = [r["growth_rate_per_s"] for r in rows
+             if np.isfinite(r.get("growth_rate_per_s", np.nan))]
+    if study["duration_s"] < crit.min_length_s:
+        return (f"These runs are too short for the growth test (it needs "
+                f"{crit.min_length_s:g} s).")
+    top = f"{max(rates):.2f} /s" if rates else "none above the floors"
+    return (f"Of the {len(rows)} stable runs, the fastest sustained growth of the hand's "
+            f"deviation from the ideal object is {top}; the threshold is "
+            f"{crit.growth_rate:g} /s.")
+
+
 def study_markdown(study: dict[str, Any]) -> str:
     """The report's section on the E1 stability studies."""
     from odv.experiments.stability import StabilityCriterion, criterion_text
@@ -357,7 +374,8 @@ def study_markdown(study: dict[str, Any]) -> str:
         "",
         f"**Verdict criterion.** {criterion_text(crit)} Every run below lasts {dur:g} s "
         f"(window {crit.window_s:g} s, {crit.sustain_windows} windows = {crit.sustain_s:g} s "
-        "for a sustained oscillation; `odv.experiments.stability.verdict`).",
+        "for a sustained oscillation; `odv.experiments.stability.verdict`). "
+        + _growth_margin(study, crit),
         "",
         "**Inertia ratio in the rendered directions.** Table III's m_d/m = 15/1.12 = 13 holds "
         "for translation only. The generalised eigenvalues of the rod's and the virtual "
