@@ -2,7 +2,8 @@
 as a robot driver would (odv.cycle.ControlCycle.step: one compiled call that checks the
 inputs, the torque copied out), on the SCARA and on the 7-joint arm; the same cycle in a
 compiled loop (no Python per cycle); a compiled call that does nothing with the same
-arguments (what a call from Python costs at least); and the start-up: compiling everything
+arguments (what a call from Python costs at least); the cycle after 30 s at rest with one
+constant reading (subnormal states, flushed: odv.fpmode); and the start-up: compiling everything
 into an empty cache (odv compile) against loading the cache.
 
 Targets: SCARA median <= 2 us; 7-joint median <= 10 us and p99.9 <= 50 us.
@@ -66,6 +67,18 @@ def _time_cycle(cycle, q, qd, F, n: int) -> np.ndarray:
     finally:
         gc.enable()
     return ts / 1e3  # us
+
+
+def _at_rest_us(cycle, q0: np.ndarray, n: int) -> float:
+    """Median cost from Python of a cycle held still with one constant reading after 30 s of
+    it (a robot at rest, a stuck sensor stream): the filters' states have decayed to the
+    subnormal range by then, which odv flushes to zero (odv.fpmode)."""
+    qd0 = np.zeros_like(q0)
+    F0 = np.array([0.1, -1.0, 0.2, 0.003, 0.1, 0.002])
+    cycle.reset(q0, F0)
+    for _ in range(15_000):
+        cycle.step(q0, qd0, F0)
+    return float(np.median(_time_cycle(cycle, [q0], [qd0], [F0], n)))
 
 
 def _startup(cache_dir: str) -> tuple[float, float]:
@@ -144,6 +157,7 @@ def main() -> dict:
         cycle.reset(q0, F[0])  # the same cycles as from Python
         out[label]["compiled_loop_us"] = _kernel_loop_us(cycle, q, qd, F, N_FAST)
         out[label]["call_floor_us"] = _call_cost_us(cycle, q, qd, F, 50_000)
+        out[label]["at_rest_us"] = _at_rest_us(cycle, q0, 20_000)
     with tempfile.TemporaryDirectory() as cache:
         imp_cold, compile_s = _startup(cache)  # empty cache: numba compiles and stores
         imp_warm, load_s = _startup(cache)  # second process: loads the cached machine code
@@ -152,13 +166,14 @@ def main() -> dict:
     out["meets_target"] = {"scara": sc["median_us"] <= 2.0,
                            "arm": arm["median_us"] <= 10.0 and arm["p99.9_us"] <= 50.0}
     print("| cycle, from Python | n | median [us] | p99 [us] | p99.9 [us] | max [us] | "
-          "in a compiled loop [us] | a no-op compiled call of the same arguments [us] |")
-    print("|---|---|---|---|---|---|---|---|")
+          "in a compiled loop [us] | a no-op compiled call of the same arguments [us] | "
+          "at rest, 30 s of one constant reading [us] |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in ("scara", "panda (7 joints)"):
         s = out[name]
         print(f"| {name} | {s['n']} | {s['median_us']:.2f} | {s['p99_us']:.2f} | "
               f"{s['p99.9_us']:.2f} | {s['max_us']:.1f} | {s['compiled_loop_us']:.2f} | "
-              f"{s['call_floor_us']:.2f} |")
+              f"{s['call_floor_us']:.2f} | {s['at_rest_us']:.2f} |")
     print(f"targets: SCARA median <= 2 us: {'met' if out['meets_target']['scara'] else 'NOT met'}"
           f"; 7-joint median <= 10 us and p99.9 <= 50 us: "
           f"{'met' if out['meets_target']['arm'] else 'NOT met'}")

@@ -44,6 +44,7 @@ from odv.control.task_space import MAX_ABS_Q, MAX_ABS_QD, ControllerParams, Mode
 from odv.errors import ParameterError
 from odv.estimation import kernel as OK
 from odv.estimation.observer import HandlingWrenchObserver, ObserverParams
+from odv.fpmode import flush_subnormals, restore_mode
 from odv.robot import kernel as RK
 from odv.robot.ccall import borrowed, f64_array
 from odv.robot.model import RobotModel
@@ -162,7 +163,9 @@ def cycle_entry(CI, q, qd, F):
         return 2
     if F.shape[0] != 6:
         return 3
+    mode = flush_subnormals()  # a robot at rest must not slow the cycle down (odv.fpmode)
     cycle_step(W, O, RI, q, qd, F)
+    restore_mode(mode)
     return 0
 
 

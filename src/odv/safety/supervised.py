@@ -55,6 +55,7 @@ from odv.cycle import (
     S_P_REF,
     ControlCycle,
 )
+from odv.fpmode import flushed
 from odv.robot import kernel as RK
 from odv.safety.supervisor import (
     BIT,
@@ -366,9 +367,14 @@ class SupervisedControlCycle:
     def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike, t: float,
              seq: int | None = None, stamp: float | None = None) -> np.ndarray:
         """One period; returns the joint torques (N m; the same array every call)."""
-        sup, cyc, p = self.supervisor, self.cycle, self.params
         if self._W is None:
             raise RuntimeError("reset() or start() must be called before step()")
+        with flushed():  # subnormals flushed, as in odv.cycle's compiled cycle (odv.fpmode)
+            return self._step(q_meas, qd_meas, F_m_E_meas, t, seq, stamp)
+
+    def _step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike, t: float,
+              seq: int | None, stamp: float | None) -> np.ndarray:
+        sup, cyc, p = self.supervisor, self.cycle, self.params
         if cyc.W is not self._W:  # the workspace was rebuilt (a VIM swap)
             self._bind()
         q = self._arg("q_meas", q_meas, self._q)

@@ -1,0 +1,81 @@
+"""Subnormals inside the control cycle (odv.fpmode): a robot at rest with a constant reading
+drives the filters' states towards zero, where subnormal arithmetic would slow every cycle;
+inside the cycle they are flushed, and outside it IEEE arithmetic is untouched."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from odv import fpmode  # noqa: E402
+from odv.experiments.runner import make_cycle  # noqa: E402
+from odv.experiments.scenario import load_scenario  # noqa: E402
+from odv.safety.supervised import SupervisedControlCycle  # noqa: E402
+
+TINY = np.finfo(np.float64).tiny  # the smallest normal number
+
+needs_x86 = pytest.mark.skipif(not fpmode.SUPPORTED, reason="FTZ/DAZ are set on x86-64 only")
+
+
+def _subnormals(a: np.ndarray) -> int:
+    return int(np.count_nonzero((a != 0.0) & (np.abs(a) < TINY)))
+
+
+def _ieee_outside() -> None:
+    """Subnormal arithmetic works as IEEE says out here (no FTZ/DAZ left behind)."""
+    x = np.array([TINY])
+    assert (x / 4.0)[0] == TINY / 4.0 != 0.0  # a subnormal result kept (no FTZ)
+    assert (x / 4.0 * 4.0)[0] == TINY  # and read back as itself (no DAZ)
+
+
+def _at_rest(name: str):
+    sc = load_scenario(name)
+    cyc = make_cycle(sc)
+    q0 = cyc.robot.model.key("home").qpos[cyc.robot.qadr].copy()
+    F0 = np.array([0.1, -1.0, 0.2, 0.003, 0.1, 0.002])  # held still: the reading never moves
+    return sc, cyc, q0, np.zeros_like(q0), F0
+
+
+# 24 s at rest: without the flush, E2's states hold 22 subnormals from about 20 s on (the
+# 7-joint arm's, none in 120 s)
+REST = 12_000
+
+
+@needs_x86
+@pytest.mark.parametrize("name", ["E2", "panda_mass"])
+def test_the_cycle_at_rest_has_no_subnormal_state_and_leaves_ieee_arithmetic(name):
+    _, cyc, q0, qd0, F0 = _at_rest(name)
+    mode = fpmode.current_mode()
+    cyc.reset(q0, F0)
+    for _ in range(REST if name == "E2" else 500):
+        tau = cyc.step(q0, qd0, F0)
+    assert _subnormals(cyc.W) == 0
+    assert np.all(np.isfinite(tau))
+    assert fpmode.current_mode() == mode
+    _ieee_outside()
+
+
+@needs_x86
+def test_the_supervised_cycle_at_rest_has_no_subnormal_state():
+    sc, cyc, q0, qd0, F0 = _at_rest("E2")
+    sup = SupervisedControlCycle(cyc, sc.supervisor)
+    mode = fpmode.current_mode()
+    sup.reset(q0, F0)
+    for k in range(REST):
+        sup.step(q0, qd0, F0, 2e-3 * k)
+    assert _subnormals(cyc.W) == 0
+    assert fpmode.current_mode() == mode
+    _ieee_outside()
+
+
+@needs_x86
+def test_flushed_sets_the_bits_and_restores_them_after_an_exception():
+    mode = fpmode.current_mode()
+    assert mode & fpmode.FTZ_DAZ == 0  # Python's (and numpy's) mode: IEEE
+    with pytest.raises(KeyError), fpmode.flushed():
+        assert fpmode.current_mode() == mode | fpmode.FTZ_DAZ
+        raise KeyError("out")
+    assert fpmode.current_mode() == mode
+    _ieee_outside()
