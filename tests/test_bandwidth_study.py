@@ -8,7 +8,7 @@ import pytest
 from scipy.signal import freqs
 
 from odv.estimation.filters import q_filter_coeffs
-from odv.experiments.bandwidth_study import choose
+from odv.experiments.bandwidth_study import beyond_reach, choose
 
 
 def _row(q, case, stable=True, fidelity=0.03, counts=True):
@@ -23,11 +23,30 @@ def test_the_lowest_bandwidth_stable_and_within_target_in_every_case_is_chosen()
         _row(25, "nominal", fidelity=0.037), _row(25, "delay", fidelity=0.045),
         _row(25, "long delay", fidelity=0.08, counts=False),  # stability only
         _row(40, "nominal", fidelity=0.02), _row(40, "delay", fidelity=0.03),
+        _row(40, "long delay", fidelity=0.07, counts=False),
     ]
     assert choose(rows) == 25
     rows[6]["stable"] = False  # 25 Hz unstable in its stability-only case: the next one
     assert choose(rows) == 40
     rows[8]["fidelity"] = rows[8]["hand_path_nrms"] = 0.06
+    assert choose(rows) is None
+
+
+def test_a_margin_case_no_bandwidth_meets_is_left_out_but_never_the_nominal_run():
+    rows = [
+        _row(10, "nominal", stable=False), _row(10, "stiff", stable=False),
+        _row(10, "delay", stable=False),
+        _row(15, "nominal"), _row(15, "stiff"), _row(15, "delay", stable=False),
+        _row(25, "nominal"), _row(25, "stiff"), _row(25, "delay", stable=False),
+    ]
+    assert beyond_reach(rows) == ["delay"]
+    assert choose(rows) == 15  # the lowest meeting every case but the one beyond reach
+    rows[4]["stable"] = False  # 15 Hz unstable in a case 25 Hz meets: that one counts
+    assert choose(rows) == 25
+    for r in rows:
+        if r["case"] == "nominal":
+            r["stable"] = False  # the nominal run beyond reach: nothing is chosen
+    assert "nominal" not in beyond_reach(rows)
     assert choose(rows) is None
 
 
@@ -37,8 +56,8 @@ def test_the_lag_damping_is_the_real_part_of_the_rendered_impedance():
     -2 zeta I W^2 / omega_n, exactly, for the second-order Q."""
     from odv.experiments.report_3d import yaw_lag_damping
 
-    b, d_wrist, f = yaw_lag_damping("E3_lift")
-    num, den = q_filter_coeffs(2 * np.pi * 10.0, 1.2)  # E3_lift's Q
+    b, d_wrist, f = yaw_lag_damping("E3_lift", [f"observer.q_omega_n={2 * np.pi * 10.0}"])
+    num, den = q_filter_coeffs(2 * np.pi * 10.0, 1.2)  # Table III's Q
     w = 2 * np.pi * f
     _, q = freqs(num, den, worN=[w])
     i_v = 3.75e-3  # E3's virtual box about Z_G

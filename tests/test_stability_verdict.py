@@ -185,16 +185,20 @@ def test_a_large_bounded_motion_is_not_growth():
 
 
 def test_e3_lifts_growing_turn_is_called_unstable():
-    """E3_lift (the 1 kg box on the 6-joint arm, DOB): the hand's tilt about X_O, a 3.2 Hz
-    mode, grows by about 1.6 per second from the start; left to run on, the arm diverges
-    (joint speed) at 10.8 s. The easy estimate's run does not grow."""
-    res = run_scenario(load_scenario("E3_lift", ["run.duration=5.5"]))
+    """E3_lift (the 1 kg box on the 6-joint arm, DOB) with Table III's Q at 10 Hz: the
+    hand's tilt about X_O, a 3.2 Hz mode, grows by about 1.6 per second from the start; left
+    to run on, the arm diverges (joint speed) at 10.8 s. At the scenario's own 15 Hz it does
+    not grow."""
+    res = run_scenario(load_scenario("E3_lift", ["run.duration=5.5",
+                                                 f"observer.q_omega_n={2 * np.pi * 10}"]))
     assert not res.diverged
     v = verdict(res)
     assert v.bounded and v.growing and not v.stable
     assert "hand orientation" in v.reason
     assert 0.35 < v.growth_rate_per_s < 0.6
     assert v.detection_s == pytest.approx(5.5)
+    own = verdict(run_scenario(load_scenario("E3_lift", ["run.duration=5.5"])))
+    assert own.stable and not own.growing, own.reason
 
 
 def test_port_energy_is_the_integral_of_the_hands_power():

@@ -12,7 +12,9 @@ Q-filtered truth.
 
 :func:`choose` applies the criterion: the lowest Q bandwidth (the least sensor noise let
 through) at which every case is stable and the hand path is within the 5 % target in the
-nominal run and in every margin case that counts for fidelity.
+nominal run and in every margin case that counts for fidelity. A margin case that no
+bandwidth of the grid meets is a limit of the scenario on its robot, not something Q can
+trade: it is reported and left out of the choice (the nominal run never is).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from odv.experiments.scenario import load_scenario
 from odv.experiments.stability import verdict
 
 __all__ = ["Q_HZ", "MARGINS", "FIDELITY_TARGET", "run_point", "points", "study", "choose",
-           "markdown"]
+           "beyond_reach", "markdown"]
 
 #: the Q bandwidths of the study (Hz)
 Q_HZ = (10.0, 15.0, 20.0, 25.0, 30.0, 40.0)
@@ -80,12 +82,26 @@ def study(name: str = "E1_3D", q_hz: tuple[float, ...] = Q_HZ,
     return pool_map(run_point, points(name, q_hz, margins, duration))
 
 
+def _meets(r: dict[str, Any]) -> bool:
+    return bool(r["stable"]) and (r["hand_path_nrms"] <= FIDELITY_TARGET
+                                  or not r["fidelity_case"])
+
+
+def beyond_reach(rows: list[dict[str, Any]]) -> list[str]:
+    """The margin cases no bandwidth of the grid meets (never the nominal run): a limit of
+    the scenario on this robot, which no choice of Q can move."""
+    cases = dict.fromkeys(r["case"] for r in rows if r["case"] != "nominal")
+    return [c for c in cases if not any(_meets(r) for r in rows if r["case"] == c)]
+
+
 def choose(rows: list[dict[str, Any]]) -> float | None:
-    """The criterion of the module doc applied to the rows; None when no bandwidth meets it."""
+    """The criterion of the module doc applied to the rows: the lowest Q bandwidth meeting
+    it in the nominal run and every margin case, leaving out the margin cases beyond reach
+    (:func:`beyond_reach`: the choice cannot depend on them); None when no bandwidth meets
+    it even so (the nominal run always counts)."""
+    skip = set(beyond_reach(rows))
     for q in sorted({r["q_hz"] for r in rows}):
-        at = [r for r in rows if r["q_hz"] == q]
-        if all(r["stable"] and (r["hand_path_nrms"] <= FIDELITY_TARGET
-                                or not r["fidelity_case"]) for r in at):
+        if all(_meets(r) for r in rows if r["q_hz"] == q and r["case"] not in skip):
             return q
     return None
 
@@ -112,9 +128,13 @@ def markdown(rows: list[dict[str, Any]], name: str = "E1_3D") -> str:
     q = choose(rows)
     held = ", ".join(c for c in cases if c != "nominal"
                      and any(r["fidelity_case"] for r in rows if r["case"] == c))
+    lost = beyond_reach(rows)
     lines += ["", f"Criterion: the lowest Q bandwidth at which every {name} case is stable and "
               f"the hand path is within {100 * FIDELITY_TARGET:.0f} % of its excursion in the "
               f"nominal run and the margin cases ({held}). "
+              + (f"No bandwidth of the grid meets the case{'s' * (len(lost) > 1)} "
+                 f"{', '.join(lost)}: a limit no Q moves, left out of the choice. "
+                 if lost else "")
               + (f"Chosen: **{q:g} Hz**." if q is not None else
                  "No bandwidth of the grid meets it.")]
     return "\n".join(lines) + "\n"

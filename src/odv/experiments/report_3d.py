@@ -34,22 +34,25 @@ BANDWIDTH_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift")
 VIDEO_SCENARIOS = ("E1_3D", "E2_3D", "E3_lift", "E4_beam", "E5_position")
 DAMPED_WRIST = 0.1  #: N m s/rad: the operator's wrist damping of a case (twice the default)
 NO_BIAS = ["sensor.bias=[0, 0, 0, 0, 0, 0]"]
+#: Table III's Q bandwidth (10 Hz), for the cases that show what it does on the arms
+Q_TABLE_III = ["observer.q_omega_n=62.83185307179586"]
 #: (label, scenario, estimator, overrides, what the case shows)
 CASES = (
     *[(f"{s}_{m}", s, m, [], "") for s in SCENARIOS for m in ("dob", "easy")],
     *[(f"{s}_dob_nobias", s, "dob", NO_BIAS, "bias-free sensor") for s in SCENARIOS],
-    ("E1_3D_dob_Q10Hz", "E1_3D", "dob", ["observer.q_omega_n=62.83185307179586"],
-     "Table III's Q (10 Hz)"),
+    ("E1_3D_dob_Q10Hz", "E1_3D", "dob", Q_TABLE_III, "Table III's Q (10 Hz)"),
+    ("E3_lift_dob_Q10Hz", "E3_lift", "dob", Q_TABLE_III, "Table III's Q (10 Hz)"),
     ("E4_beam_dob_15Hz", "E4_beam", "dob", ["controller.bandwidth_hz=15"],
      "the paper's 15 Hz bandwidth"),
     ("E4_beam_easy_15Hz", "E4_beam", "easy", ["controller.bandwidth_hz=15"],
      "the paper's 15 Hz bandwidth"),
     ("E4_beam_dob_zyz", "E4_beam", "dob", ['virtual_object.orientation_law="euler_zyz"'],
      "the paper's ZYZ law"),
-    ("E3_lift_dob_4kg", "E3_lift", "dob", box_overrides(4.0), "a 4 kg virtual box"),
+    ("E3_lift_dob_4kg", "E3_lift", "dob", [*box_overrides(4.0), *Q_TABLE_III],
+     "a 4 kg virtual box, Table III's Q"),
     ("E3_lift_dob_4kg_wrist", "E3_lift", "dob",
-     [*box_overrides(4.0), f"operator.wrist_damping={DAMPED_WRIST}"],
-     f"a 4 kg virtual box, wrist damping {DAMPED_WRIST} N m s/rad"),
+     [*box_overrides(4.0), *Q_TABLE_III, f"operator.wrist_damping={DAMPED_WRIST}"],
+     f"a 4 kg virtual box, Table III's Q, wrist damping {DAMPED_WRIST} N m s/rad"),
 )
 _TRACE_EVERY = 10  #: every 10th logged sample goes back for the figures
 
@@ -93,6 +96,11 @@ def _case(label: str, name: str, method: str, overrides: list[str], duration: fl
         "ideal_vim_singular_steps": ideal_vim,
     }
     return {"row": row, "trace": trace}
+
+
+def _q_hz(name: str) -> float:
+    """The scenario's Q bandwidth (Hz)."""
+    return float(np.ravel(load_scenario(name).observer.q_omega_n)[-1]) / (2.0 * np.pi)
 
 
 def inertia_ratio(name: str) -> float:
@@ -289,11 +297,11 @@ def markdown(found: dict) -> str:
         "Admittance control renders a virtual mass only above a lower limit set by the stiff "
         "inner loop, the operator's hand and the loop's lags (Keemink et al. 2018): E3's "
         "1 kg box is below it here, and the loop through the operator's hand grows until the "
-        "run stops. The torque interface renders it with Q at 25 Hz (at Table III's 10 Hz "
-        "the box's tilt on the operator's wrist grows: docs/stability.md). The virtual box's "
-        "mass (its inertia "
+        f"run stops. The torque interface renders it at the scenarios' Q ({_q_hz('E3_lift'):g} "
+        "Hz; at Table III's 10 Hz the box's tilt on the operator's wrist grows: "
+        "docs/stability.md). The virtual box's mass (its inertia "
         "scaled with it, the operator's feedforward carrying its weight) through both "
-        "interfaces, at the scenarios' Q (Table III's 10 Hz) and at 25 Hz, and through the "
+        f"interfaces, at the scenarios' Q ({_q_hz('E3_lift'):g} Hz) and at 25 Hz, and through the "
         "position interface also with a 40 Hz joint servo and with a 2 ms control period "
         "(a UR's 500 Hz servo interface):",
         "",
@@ -307,9 +315,10 @@ def markdown(found: dict) -> str:
         "(DOB, realistic sensor) for each Q bandwidth, nominal and in the margin cases "
         "(stable, with the hand path against the ideal object's in brackets); the estimate's "
         "nRMS is the nominal run's. E1_3D runs at the bandwidth its study chooses; E2_3D's "
-        "study keeps Table III's; E3_lift (and E5_position, its box) keep Table III's too, "
-        "as no bandwidth meets the criterion there: with 5 samples of sensor delay the DOB "
-        "loop of a virtual box a quarter of the real one diverges at every Q.",
+        "study keeps Table III's; E3_lift (and E5_position, its box) run at the bandwidth "
+        "their study chooses once the case no Q meets is left out: with 5 samples of sensor "
+        "delay the DOB loop of a virtual box a quarter of the real one diverges at every Q, "
+        "a limit of so light a virtual box that no choice of Q moves.",
         "",
         *[f"**{n}**\n\n" + bandwidth_study.markdown(rows, n)
           for n, rows in found["q_study"].items()],
@@ -361,7 +370,10 @@ def _findings(by: dict) -> list[str]:
         f"{f('E1_3D_dob', 'hand_path_nrms')} (E1_3D) of its excursion off the ideal object's "
         "(target 5 %). E1_3D's Q runs at 25 Hz, chosen by the study below; with Table III's "
         f"10 Hz (the paper's choice for its SCARA) it is {f('E1_3D_dob_Q10Hz', 'hand_path_nrms')}"
-        ": the Q filter's lag is what limits it.")
+        f": the Q filter's lag is what limits it. E3_lift's Q runs at {_q_hz('E3_lift'):g} Hz, "
+        "chosen by the same study; with Table III's 10 Hz: "
+        + ("stable" if by["E3_lift_dob_Q10Hz"]["stable"] else by["E3_lift_dob_Q10Hz"]["verdict"])
+        + ".")
     out.append(
         f"- *DOB and easy.* The easy estimate ignores the object's inertia: its force error is "
         f"{f('E1_3D_easy', 'force_nrms_vs_filtered')} in E1_3D, "
@@ -378,12 +390,13 @@ def _findings(by: dict) -> list[str]:
         f"the virtual object has {inertia_ratio('E4_beam'):.2f} times the real one's inertia "
         "(the least generalised eigenvalue of the two spatial inertias about G), where the "
         "sampled DOB loop has little margin. E4 runs at 10 Hz.")
-    b1, d, _ = yaw_lag_damping("E3_lift")
-    b4, _, f4 = yaw_lag_damping("E3_lift", box_overrides(4.0))
+    b1, d, _ = yaw_lag_damping("E3_lift", Q_TABLE_III)
+    b4, _, f4 = yaw_lag_damping("E3_lift", [*box_overrides(4.0), *Q_TABLE_III])
     b4q, _, _ = yaw_lag_damping("E3_lift", [*box_overrides(4.0), "observer.q_omega_n=157.08"])
     w4, w4d = by["E3_lift_dob_4kg"], by["E3_lift_dob_4kg_wrist"]
     out.append(
-        "- *E3 with a 4 kg virtual box* (the real box's own mass and inertia): "
+        "- *E3 with a 4 kg virtual box* (the real box's own mass and inertia) and Table "
+        "III's Q: "
         f"{'stable' if w4['stable'] else w4['verdict']}. The box turns about the vertical on "
         f"the operator's wrist (3 N m/rad through the grip), a mode at {f4:.1f} Hz damped by "
         f"the wrist alone ({d:.2f} N m s/rad). The Q filter's lag takes about "
