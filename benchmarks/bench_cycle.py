@@ -1,10 +1,10 @@
 """One control cycle (robot model + observer + virtual model + controller) called from Python
 as a robot driver would (odv.cycle.ControlCycle.step: one compiled call that checks the
-inputs, the torque copied out), on the SCARA and on the 7-joint arm; the same cycle in a
-compiled loop (no Python per cycle); a compiled call that does nothing with the same
-arguments (what a call from Python costs at least); the cycle after 30 s at rest with one
-constant reading (subnormal states, flushed: odv.fpmode); and the start-up: compiling everything
-into an empty cache (odv compile) against loading the cache.
+inputs and writes the torque into a new array), on the SCARA and on the 7-joint arm; the same
+cycle in a compiled loop (no Python per cycle); a compiled call that does nothing with the
+same arguments (what a call from Python costs at least); the cycle after 30 s at rest with
+one constant reading (subnormal states, flushed: odv.fpmode); and the start-up: compiling
+everything into an empty cache (odv compile) against loading the cache.
 
 Targets: SCARA median <= 2 us; 7-joint median <= 10 us and p99.9 <= 50 us.
 """
@@ -115,23 +115,24 @@ def _kernel_loop_us(cycle, q, qd, F, n: int, chunk: int = 50) -> float:
 
 
 def _call_cost_us(cycle, q, qd, F, n: int) -> float:
-    """Median cost from Python of a compiled call that does nothing with the same four
-    arguments as the cycle's entry (numba types and unboxes each argument): the floor of any
-    cycle from Python."""
+    """Median cost from Python of a compiled call that does nothing with the same five
+    arguments as the cycle's entry (the workspace, q, qd, F and the torque's array; numba
+    types and unboxes each argument): the floor of any cycle from Python."""
     from numba import njit
 
     @njit
-    def noop(CI, a, b, c):
+    def noop(CI, a, b, c, out):
         return 0
 
     ts = np.empty(n)
     pc = time.perf_counter_ns
     CI = cycle.CI
+    out = np.empty(cycle.robot.n)
     for k in range(n):
         i = k % len(q)
         a, b, c = q[i], qd[i], F[i]
         t0 = pc()
-        noop(CI, a, b, c)
+        noop(CI, a, b, c, out)
         ts[k] = pc() - t0
     return float(np.median(ts[WARM:])) / 1e3
 

@@ -75,6 +75,30 @@ def test_any_dtype_is_converted_once_never_compiled_in_step():
     assert len(cycle_entry.signatures) == 1  # the one version step() calls
 
 
+def test_the_torque_is_a_new_array_each_period_or_written_into_out():
+    a, b = _scara(), _scara()
+    F = F_SCARA + np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.2])
+    tau1 = a.step(Q_SCARA, np.zeros(3), F)
+    tau2 = a.step(Q_SCARA, np.zeros(3), F)
+    assert tau1 is not tau2 and not np.shares_memory(tau1, tau2)
+    assert not np.array_equal(tau1, tau2)  # the first one kept its value
+    out = np.full(3, np.nan)
+    assert b.step(Q_SCARA, np.zeros(3), F, out=out) is out
+    np.testing.assert_array_equal(out, tau1)
+    assert b.step(list(Q_SCARA), [0, 0, 0], F, out=out) is out  # converted inputs
+    np.testing.assert_array_equal(out, tau2)
+
+
+@pytest.mark.parametrize("out", [np.zeros(2), np.zeros(4), np.zeros(3, dtype=np.float32),
+                                 np.zeros((3, 1)), np.zeros(6)[::2], [0.0, 0.0, 0.0]])
+def test_an_out_that_cannot_take_the_torque_is_a_value_error_naming_it(out):
+    c = _scara()
+    steps = c.controller.status().steps
+    with pytest.raises(ValueError, match="out"):
+        c.step(Q_SCARA, np.zeros(3), F_SCARA, out=out)
+    assert c.controller.status().steps == steps  # nothing was run
+
+
 bad = st.sampled_from([np.nan, np.inf, -np.inf, 1e308, -1e300, 2e5])
 
 

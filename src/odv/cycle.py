@@ -19,8 +19,9 @@ converted once to float64; a wrong shape is a ``ValueError`` naming the argument
 float64 vectors of the right lengths go straight into one compiled call (:func:`cycle_entry`,
 which checks the lengths before it reads anything); it exists in one version only, for
 float64 contiguous vectors, so another dtype or layout is converted first and never compiled
-inside ``step()``. A sample
-that is not finite or is absurd (|q| > ``MAX_ABS_Q`` rad, |qd| > ``MAX_ABS_QD`` rad/s, a
+inside ``step()``. The torque is written by that call into a new array, or into the caller's
+``out`` (``step(q, qd, F, out=tau)``: a writable float64 vector of n, refused otherwise). A
+sample that is not finite or is absurd (|q| > ``MAX_ABS_Q`` rad, |qd| > ``MAX_ABS_QD`` rad/s, a
 wrench component above ``MAX_ABS_WRENCH``) is not used: the observer and the virtual model
 hold, the controller gives its safe output (odv.control.task_space.controller_fallback) and
 the sample is counted in ``bad_samples``. The torque that leaves is always finite and within
@@ -30,7 +31,7 @@ the robot's limits.
 from __future__ import annotations
 
 import dataclasses
-import functools
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit, typeof
@@ -61,6 +62,8 @@ __all__ = ["ControlCycle", "ObjectGeometry", "MAX_ABS_Q", "MAX_ABS_QD", "MAX_ABS
 #: a measured wrench component (N, N m) beyond this is not a reading of a wrist sensor; with
 #: MAX_ABS_Q (rad) and MAX_ABS_QD (rad/s) of the controller, the sample is refused (module doc)
 MAX_ABS_WRENCH = 1.0e5
+
+_empty = np.empty
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,9 +102,9 @@ S_BAD, S_READY = 66, 67
 S_PO = 68  # the passivity observer's state (then its n joint rates, at S_SIZE)
 S_SIZE = S_PO + PO.PO_S_SIZE
 # CI: cycle_entry's first argument, in place of (W, O, RI): each array argument costs about
-# 55 ns of a call from Python. The workspace W's address and size, its offsets O (the nine
-# blocks of ControlCycle._adopt), then the robot's RI.
-CI_W, CI_NW, CI_O = 0, 1, 2
+# 40 ns of a call from Python. The workspace W's address and size, the torque's offset in W,
+# W's offsets O (the nine blocks of ControlCycle._adopt), then the robot's RI.
+CI_W, CI_NW, CI_TAU, CI_O = 0, 1, 2, 3
 CI_RI = CI_O + 10
 
 
@@ -149,11 +152,12 @@ def cycle_step(W, O, RI, q, qd, F):
 
 
 @njit(cache=True)
-def cycle_entry(CI, q, qd, F):
+def cycle_entry(CI, q, qd, F, out):
     """:func:`cycle_step` on the workspace CI describes (ControlCycle's), after checking the
-    inputs' lengths (n, n, 6): returns 0, or the position (1, 2, 3) of the first argument of
-    a wrong length (nothing is then run)."""
-    CI, q, qd, F = borrowed((CI, q, qd, F))
+    inputs' lengths (n, n, 6, and n for ``out``), then the torque copied into ``out``:
+    returns 0, or the position (1 to 4) of the first argument of a wrong length (nothing is
+    then run)."""
+    CI, q, qd, F, out = borrowed((CI, q, qd, F, out))
     W = f64_array(CI[CI_W], CI[CI_NW])
     O, RI = CI[CI_O:CI_RI], CI[CI_RI:]
     n = RI[RK.I_N]
@@ -163,28 +167,34 @@ def cycle_entry(CI, q, qd, F):
         return 2
     if F.shape[0] != 6:
         return 3
+    if out.shape[0] != n:
+        return 4
     mode = flush_subnormals()  # a robot at rest must not slow the cycle down (odv.fpmode)
     cycle_step(W, O, RI, q, qd, F)
     restore_mode(mode)
+    tau = CI[CI_TAU]
+    for i in range(n):
+        out[i] = W[tau + i]
     return 0
 
 
-def _bind_entry(CI) -> functools.partial:  # noqa: ANN001 - an int64 array
-    """:func:`cycle_entry` with the workspace bound. Its one version (float64 contiguous
-    vectors) is loaded, or compiled, on the first call here, and compiling any other is then
-    disabled: a call with another type is a TypeError, never a compile."""
+def _bind_entry() -> Callable[..., int]:
+    """:func:`cycle_entry`, whose one version (float64 contiguous vectors) is loaded, or
+    compiled, on the first call here; compiling any other is then disabled: a call with
+    another type is a TypeError, never a compile."""
     if not cycle_entry.signatures:
         v = np.zeros(1)
-        cycle_entry.compile((typeof(CI), typeof(v), typeof(v), typeof(v)))
+        CI = np.zeros(1, dtype=np.int64)
+        cycle_entry.compile((typeof(CI), typeof(v), typeof(v), typeof(v), typeof(v)))
         cycle_entry.disable_compile()
-    return functools.partial(cycle_entry, CI)
+    return cycle_entry
 
 
 def _writable(a: Array) -> Array:
     return a if a.flags.writeable else a.copy()
 
 
-def _not_ready(q, qd, F) -> int:  # noqa: ANN001 - ControlCycle.step before reset()
+def _not_ready(CI, q, qd, F, out) -> int:  # noqa: ANN001 - ControlCycle.step before reset()
     raise RuntimeError("ControlCycle.reset() must be called before step()")
 
 
@@ -351,7 +361,8 @@ class ControlCycle:
         self.P[P_PO:P_PO + PO.PO_P_SIZE] = self.passivity.pack(rho2, self.dt)
         self.S = np.zeros(S_SIZE + robot.n)
         self._n = robot.n
-        self._entry = _not_ready  # the compiled cycle on the workspace, bound by reset()
+        self.CI: NDArray[np.int64] | None = None  # cycle_entry's workspace (reset())
+        self._entry = _not_ready  # the compiled cycle, bound by reset()
 
     # ------------------------------------------------------------------ set-up
     def reset(self, q: ArrayLike, F_m_E: ArrayLike) -> None:
@@ -395,24 +406,31 @@ class ControlCycle:
             setattr(o, a, W[lo:hi])
         self.W, self.O = W, O
         self.O.setflags(write=False)
-        CI = np.concatenate([[W.ctypes.data, W.size], O, self.robot.RI]).astype(np.int64)
-        CI.setflags(write=False)
-        self.CI = CI  # cycle_entry's first argument (W stays alive with the cycle)
-        self._entry = _bind_entry(CI)
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
+        tau = (self._tau.ctypes.data - W.ctypes.data) // W.itemsize
+        # cycle_entry's first argument (W stays alive with the cycle); writable, because
+        # numba types a read-only array argument on a slower path (about 40 ns a call)
+        self.CI = np.concatenate([[W.ctypes.data, W.size, tau], O, self.robot.RI]).astype(
+            np.int64)
+        self._entry = _bind_entry()
         qc, qdc, _ = TS._s_targets(k.n, k.r)
         self._q_cmd, self._qd_cmd = k.S[qc:qc + k.n], k.S[qdc:qdc + k.n]
 
     # ------------------------------------------------------------------ hot path
-    def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike) -> Array:
-        """One period; returns the joint torques (N m) as a new array."""
+    def step(self, q_meas: ArrayLike, qd_meas: ArrayLike, F_m_E_meas: ArrayLike,
+             out: Array | None = None) -> Array:
+        """One period; returns the joint torques (N m) as a new array, or in ``out`` (a
+        writable float64 vector of n, for a driver that allocates nothing per period)."""
+        tau = _empty(self._n) if out is None else out
         try:  # float64 contiguous vectors: one compiled call, which checks their lengths
-            bad = self._entry(q_meas, qd_meas, F_m_E_meas)
+            bad = self._entry(self.CI, q_meas, qd_meas, F_m_E_meas, tau)
         except TypeError:  # anything else: converted once (or refused), then the same call
-            bad = self._entry(*self._converted(q_meas, qd_meas, F_m_E_meas))
+            bad = self._entry(self.CI, *self._converted(q_meas, qd_meas, F_m_E_meas),
+                              self._out(tau))
         if bad:
             self._converted(q_meas, qd_meas, F_m_E_meas)  # raises, naming the argument
-        return self._tau.copy()
+            self._out(tau)
+        return tau
 
     def _converted(self, q_meas: ArrayLike, qd_meas: ArrayLike,
                    F_m_E_meas: ArrayLike) -> tuple[Array, Array, Array]:
@@ -422,6 +440,17 @@ class ControlCycle:
         return (_writable(float_array("q_meas", q_meas, (n,))),
                 _writable(float_array("qd_meas", qd_meas, (n,))),
                 _writable(float_array("F_m_E_meas", F_m_E_meas, (6,))))
+
+    def _out(self, out: object) -> Array:
+        """``out`` if it is a writable float64 contiguous vector of n, else a ValueError."""
+        n = self._n
+        if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.shape == (n,)
+                and out.flags.c_contiguous and out.flags.writeable):
+            what = (f"{out.dtype} array of shape {out.shape}" if isinstance(out, np.ndarray)
+                    else type(out).__name__)
+            raise ValueError(f"out: must be a writable contiguous float64 vector of {n}, is a "
+                             f"{what}")
+        return out
 
     # ------------------------------------------------------------------ blocks
     @property
