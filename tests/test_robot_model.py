@@ -70,6 +70,20 @@ def test_inverse_dynamics_agrees_with_mujoco():
         np.testing.assert_allclose(s.M @ qdd + s.c, d.qfrc_inverse, atol=1e-10)
 
 
+@pytest.mark.parametrize("name", ["scara", "panda"])
+def test_the_controllers_model_leaves_out_only_what_the_dynamics_do_not_use(name):
+    """Without geometry: no geoms, no sites but E, no mocap body (the SCARA's wall), and E's
+    pose, twist, J, J_dot qd, M and c the same to the bit as with the whole file."""
+    lean, full = RobotModel(name), RobotModel(name, geometry=True)
+    assert lean.model.ngeom == 0 and lean.model.nsite == 1 and lean.model.nmocap == 0
+    assert full.model.nsite > 1
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, qd = rng.uniform(-2.0, 2.0, lean.n), rng.uniform(-3.0, 3.0, lean.n)
+        for a, b in zip(lean.evaluate(q, qd), full.evaluate(q, qd), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_limits_come_from_the_file():
     np.testing.assert_array_equal(SCARA.tau_max, [150.0, 50.0, 10.0])
     np.testing.assert_array_equal(SCARA.q_min, [-2.9, -2.6, -2.9])

@@ -108,18 +108,18 @@ CI_W, CI_NW, CI_TAU, CI_O = 0, 1, 2, 3
 CI_RI = CI_O + 10
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _views(W, O):
     return (W[O[0]:O[1]], W[O[1]:O[2]], W[O[2]:O[3]], W[O[3]:O[4]], W[O[4]:O[5]],
             W[O[5]:O[6]], W[O[6]:O[7]], W[O[7]:O[8]], W[O[8]:O[9]])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sample_ok(n, q, qd, F):
     return sample_ok(n, q, qd, F)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def sample_ok(n, q, qd, F):
     """q, qd, F finite and within MAX_ABS_* (module doc)."""
     ok = True
@@ -132,7 +132,7 @@ def sample_ok(n, q, qd, F):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cycle_step(W, O, RI, q, qd, F):
     """One cycle on the blocks' arrays, all views into the workspace W at the offsets O
     (:meth:`ControlCycle.reset`); the torque lands in the controller's state."""
@@ -151,7 +151,7 @@ def cycle_step(W, O, RI, q, qd, F):
                     S_F_A_E_O_HAT, True)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cycle_entry(CI, q, qd, F, out):
     """:func:`cycle_step` on the workspace CI describes (ControlCycle's), after checking the
     inputs' lengths (n, n, 6, and n for ``out``), then the torque copied into ``out``:
@@ -198,7 +198,7 @@ def _not_ready(CI, q, qd, F, out) -> int:  # noqa: ANN001 - ControlCycle.step be
     raise RuntimeError("ControlCycle.reset() must be called before step()")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_hold(W, O, RI, qd):
     """A refused sample: counted; the controller's safe output (observer and VIM hold)."""
     W, O, RI, qd = borrowed((W, O, RI, qd))
@@ -207,19 +207,19 @@ def stage_hold(W, O, RI, qd):
     TS.fallback_at_last_good(Pk, Sk, RW, RI, qd, 0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_observe(W, O, RI, q, qd, F):
     """The robot at (q, qd), the observer, the estimate at E, B and G (no VIM step)."""
     _observe(*borrowed((W, O, RI, q, qd, F)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_virtual(W, O):
     """One VIM step with the estimate at G, then E's reference."""
     _virtual(*borrowed((W, O)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_control(W, O, RI, q, qd, X, use_F):
     """The controller on the reference at X (p 0:3, R 3:12, V 12:18, A 18:24) with the robot
     as the last stage_observe evaluated it; with ``use_F`` the estimate is compensated."""
@@ -228,7 +228,7 @@ def stage_control(W, O, RI, q, qd, X, use_F):
     TS.command_step(Pk, Sk, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, Sc, S_F_A_E_O_HAT, use_F)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _observe(W, O, RI, q, qd, F):
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
     RK.robot_eval(RI, RW, q, 0, qd, 0)
@@ -237,7 +237,8 @@ def _observe(W, O, RI, q, qd, F):
     OK.observer_step(Po, So, F, 0, RW, oR, RW[oV], RW[oV + 1], RW[oV + 2], RW[oV + 3],
                      RW[oV + 4], RW[oV + 5])
     # the passivity observer's energies at the hand port, through the sensor and the drives
-    PO.po_observe(Pc, P_PO, Sc, S_PO, Po, So, Pk, Sk, RW, RI, qd, 0)
+    if Pc[P_PO + PO.PO_P_ON] != 0.0:  # (the call of ten arrays costs even when it is off)
+        PO.po_observe(Pc, P_PO, Sc, S_PO, Po, So, Pk, Sk, RW, RI, qd, 0)
     # the estimate at B moved to E in O: f_O = R_OB f_B, n_E = R_OB n_B + p_EB_O x f_O
     Fh = OK.S_FHAT
     rb = S_R_OB
@@ -283,13 +284,14 @@ def _observe(W, O, RI, q, qd, F):
                                              Sc[Fa + 5] - c2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _virtual(W, O):
     Pc, Sc, Po, So, Pv, Sv, Pk, Sk, RW = _views(W, O)
     pg = P_P_EG_E
     Fg = S_F_GA_G
     # the passivity observer at the hand port; its controller damps the VIM's input
-    PO.po_control(Pc, P_PO, Sc, S_PO, Pv, Sv, Sc, Fg)
+    if Pc[P_PO + PO.PO_P_ON] != 0.0:
+        PO.po_control(Pc, P_PO, Sc, S_PO, Pv, Sv, Sc, Fg)
     # virtual model (eqs. 2-10)
     VK.vim_step(Pv, Sv, Sc, Fg)
     # E's reference: the point E fixed in G, r = p_GE_G = -R_EG^T p_EG_E

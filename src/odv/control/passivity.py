@@ -120,7 +120,7 @@ class PassivityParams:
         return P
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _kinetic(Po, So):
     """The held object's kinetic energy from the encoders' twist of B (nominal model)."""
     u = OK.S_U
@@ -133,7 +133,7 @@ def _kinetic(Po, So):
     return 0.5 * (Po[OK.P_M] * (v0 * v0 + v1 * v1 + v2 * v2) + w0 * Iw0 + w1 * Iw1 + w2 * Iw2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def po_observe(P, p, S, s, Po, So, Pk, Sk, RW, RI, qd, qo):
     """One period of both observers: through the sensor (the observer's arrays Po, So: the
     nominal object, the encoders' twist, the raw wrench at B) and through the drives (the
@@ -180,7 +180,7 @@ def po_observe(P, p, S, s, Po, So, Pk, Sk, RW, RI, qd, qo):
         S[qp + i] = qd[qo + i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _deficit(S, e, ref, out, dH, leak):
     """One observer: D = E_port - (H - H_0), its forgetting maximum R and the deficit R - D."""
     D = S[e] - dH  # what the rendered object dissipated
@@ -189,7 +189,7 @@ def _deficit(S, e, ref, out, dH, leak):
     return S[out]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def po_control(P, p, S, s, Pv, Sv, F, f):
     """One period of the deficit, the damping on the virtual model's twist (Sv[S_Y + 7:
     S_Y + 13], [v; w] at G in G) subtracted from its input F[f:f + 6], and the stop."""

@@ -183,14 +183,14 @@ P_HEAD = 22
 S_HEAD = 10
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _p_blocks(n, r):
     """Offsets of TAU_MAX, Q_MIN, Q_MAX, VISC, COUL, Q_POST (n each), BASIS (6 x r); size."""
     o = P_HEAD
     return o, o + n, o + 2 * n, o + 3 * n, o + 4 * n, o + 5 * n, o + 6 * n, o + 6 * n + 6 * r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _s_blocks(n, r):
     """Offsets of TAU, TAU_CMD, TAU_H, D_HAT, QD_PREV, U_PREV, FF, QD_REF, QDD_CMD, Q_GOOD,
     MDIAG (n each), E (6), A6 (6), then scratch: JS (r x n), AM (r x r), Y (r), Z (n), and
@@ -205,7 +205,7 @@ def _s_blocks(n, r):
     return t + (o + 9 * n, o + 10 * n, e, e + 6, js, am, y, z, z + n, z + 2 * n)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _s_targets(n, r):
     """Offsets of the position interface's targets Q_CMD, QD_CMD (n each, after the blocks
     of _s_blocks); the size of S."""
@@ -214,7 +214,7 @@ def _s_targets(n, r):
 
 
 # ---------------------------------------------------------------- small dense algebra
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _gram_factor(S, js, am, n, r, lam2):
     """Cholesky factor L (lower triangle, in place at S[am:]) of J_S J_S^T + lam2 I, J_S the
     r x n matrix at S[js:]; returns its determinant."""
@@ -242,7 +242,7 @@ def _gram_factor(S, js, am, n, r, lam2):
     return det
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _solve_gram(S, am, r, y):
     """S[y:y+r] <- (L L^T)^-1 S[y:y+r] with the factor L of _gram_factor, in place."""
     for i in range(r):  # L u = y
@@ -257,7 +257,7 @@ def _solve_gram(S, am, r, y):
         S[y + i] = t / S[am + i * r + i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pinv_apply(S, js, am, y, n, r, out, oo):
     """out[oo:oo+n] = J_S^T (L L^T)^-1 S[y:y+r] with the factor L of _gram_factor (S[y:] is
     overwritten by the solution)."""
@@ -269,7 +269,7 @@ def _pinv_apply(S, js, am, y, n, r, out, oo):
         out[oo + k] = t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _project_rows(P, basis, r, X, xo, S, y):
     """S[y:y+r] = B^T X[xo:xo+6] (the r rendered components of a 6-vector)."""
     for i in range(r):
@@ -279,7 +279,7 @@ def _project_rows(P, basis, r, X, xo, S, y):
         S[y + i] = t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_log(A, ao, B, bo):
     """Rotation vector (axis * angle, in the frame of both) of A B^T, A and B row-major 3x3
     at A[ao:], B[bo:]: the orientation error of B to reach A."""
@@ -299,7 +299,7 @@ def rotation_log(A, ao, B, bo):
 
 
 # ---------------------------------------------------------------- the control law
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
     """One period of the law (module doc). The robot was evaluated at (q, qd) into RW; the
     reference of E is p at X[po:po+3], R (row-major) at X[Ro:Ro+9], twist at X[Vo:Vo+6],
@@ -375,7 +375,7 @@ def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_
     S[S_HAVE_GOOD] = 1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _task_error(S, e, X, po, Ro, RW, oP, oR):
     """S[e:e+6] = [p_ref - p_OE; log(R_ref R_OE^T)] (m, rad; in O)."""
     for i in range(3):
@@ -383,7 +383,7 @@ def _task_error(S, e, X, po, Ro, RW, oP, oR):
     S[e + 3], S[e + 4], S[e + 5] = rotation_log(X, Ro, RW, oR)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _dls_factor(P, S, RW, oJ, n, r, basis, js, am):
     """J_S = B^T J into S[js:], and the factor of J_S J_S^T + lambda^2 I into S[am:], with
     the damping scheduled on the manipulability (Yoshikawa's w, flagged and counted)."""
@@ -405,7 +405,7 @@ def _dls_factor(P, S, RW, oJ, n, r, basis, js, am):
         _gram_factor(S, js, am, n, r, lam2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
     """The controller stage for the robot's interface: the torque law (controller_step) or
     the joint targets of the position interface (targets_step); same arguments."""
@@ -415,7 +415,7 @@ def command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
         controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo):
     """The position interface (admittance): joint targets from E's reference by damped
     least-squares differential inverse kinematics, with the robot evaluated at (q, qd):
@@ -484,7 +484,7 @@ def targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo):
     S[S_HAVE_GOOD] = 1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _null_space(P, S, q, qo, qd, qdo, n, r, kn, dn, kl, z, out):
     """S[out:out+n] += N z, z_k = -kn (q_k - q_post,k) - dn qd_k - kl (excursion of q_k into
     the joint-limit margin) (N z only when n > r); counts the steps near a limit. Needs the
@@ -512,7 +512,7 @@ def _null_space(P, S, q, qo, qd, qdo, n, r, kn, dn, kl, z, out):
             S[out + k] += S[z + k]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _null_project(S, js, am, y, n, r, z):
     """z -= J_S^+ (J_S z), in place, with the factor of _gram_factor (S[y:] is scratch)."""
     for i in range(r):
@@ -528,13 +528,13 @@ def _null_project(S, js, am, y, n, r, z):
         S[z + k] -= t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def visc_coul(b, fc, qd, smooth):
     """Viscous + Coulomb friction torque at joint rate qd, sign smoothed by tanh."""
     return b * qd + fc * math.tanh(qd / smooth)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _saturate(P, S, tmax, tcmd, tau, n):
     """tau = clip(tau_cmd, -limit, limit); a non-finite command gives 0 and is counted."""
     sat = False
@@ -557,7 +557,7 @@ def _saturate(P, S, tmax, tcmd, tau, n):
         S[S_NONFINITE_COUNT] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_fallback(P, S, RW, RI, qd, qdo, qd_ok):
     """The safe output for a cycle whose inputs are unusable (counted): "hold" repeats the
     last good torque; "damp" gives gravity compensation at the last good configuration (the
@@ -736,7 +736,7 @@ class ModelFollowingController:
             nonfinite_count=int(S[S_NONFINITE_COUNT]), limit_count=int(S[S_LIMIT_COUNT]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _step(P, S, RW, RI, q, qd, X, F, use_F):
     """ModelFollowingController.step from Python: a non-finite input takes the fallback,
     otherwise the robot is evaluated at (q, qd) and the law runs."""
@@ -758,7 +758,7 @@ def _step(P, S, RW, RI, q, qd, X, F, use_F):
     command_step(P, S, RW, RI, q, 0, qd, 0, X, 0, 3, 12, 18, F, 0, use_F)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gravity_hold(P, S, RW, RI, qd, qdo, rate):
     """The passivity observer's stop: the gravity torque at the last good configuration (the
     robot evaluated there at rest) minus ``rate`` (1/s) diag(M) qd, saturated; the position
@@ -781,7 +781,7 @@ def gravity_hold(P, S, RW, RI, qd, qdo, rate):
     _saturate(P, S, _p_blocks(n, r)[0], tcmd, tau, n)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fallback_at_last_good(P, S, RW, RI, qd, qdo):
     """controller_fallback, with the robot evaluated at rest at the last good configuration
     (its gravity torque is what "damp" holds)."""

@@ -18,7 +18,8 @@ estimate uses channels 12-17 only, on ^B F_Bm + [m ^B g; 0].
 
 Entry points: :func:`observer_step` (one sample), :func:`observer_reset` (the steady state of
 constant inputs), :func:`observer_cold_reset` (zero state). Compiled with ``cache=True``, no
-``fastmath``; the layout constants live here because numba freezes them into the cached code.
+``fastmath``, ``error_model="numpy"`` (no division-by-zero checks); the layout constants live
+here because numba freezes them into the cached code.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ S_SIZE = _s.size
 
 
 # ---------------------------------------------------------------- eqs. (14)-(23)
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _inputs(P, S, F_m_E, fo, A, ao, vE0, vE1, vE2, wE0, wE1, wE2):
     """The 18 filter inputs S_U, ^B F_Bm and R_OB for one sample."""
     u = S_U
@@ -117,7 +118,7 @@ def _inputs(P, S, F_m_E, fo, A, ao, vE0, vE1, vE2, wE0, wE1, wE2):
     S[u + 15], S[u + 16], S[u + 17] = n0, n1, n2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _output(P, S):
     """Eq. (19) from the filter outputs (or the easy estimate) into S_FHAT."""
     y, F = S_Y, S_FHAT
@@ -135,7 +136,7 @@ def _output(P, S):
     S[F + 5] = (d2 + S[y + 11]) - S[y + 17]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observer_step(P, S, F_m_E, fo, A, ao, v0, v1, v2, w0, w1, w2):
     """One sample: ^E F_m at F_m_E[fo:fo+6] (N, N m, in E), R_OE row-major at A[ao:ao+9],
     the twist of E in O (v_OE_O, w_OE_O) as six scalars; ^B F_hat_Ba to S[S_FHAT:+6].
@@ -153,7 +154,7 @@ def observer_step(P, S, F_m_E, fo, A, ao, v0, v1, v2, w0, w1, w2):
     _output(P, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observer_reset(P, S, F_m_E, fo, A, ao, v0, v1, v2, w0, w1, w2):
     """The sections at the steady state of these inputs held constant (arguments as in
     :func:`observer_step`): y = G(1) u, s1 = y - b0 u, s2 = b2 u - a2 y; then eq. (19)."""
@@ -169,7 +170,7 @@ def observer_reset(P, S, F_m_E, fo, A, ao, v0, v1, v2, w0, w1, w2):
     _output(P, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observer_cold_reset(P, S, A, ao):
     """Every section state, input and output zero; R_OB from R_OE at A[ao:ao+9]."""
     for i in range(S_R_OB):

@@ -43,7 +43,7 @@ def layout(n: int, nv: int) -> tuple[list[int], int]:
     return offsets, o
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def robot_eval(RI, RW, q, qo, qd, qdo):
     """E's pose, twist, J, J_dot qd, M and c at the joint state (q[qo:qo+n], qd[qdo:qdo+n])."""
     n, nv = RI[I_N], RI[I_NV]

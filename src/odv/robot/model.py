@@ -79,9 +79,10 @@ class RobotModel:
     motors drive, in actuator order). ``site``: the sensor frame E. ``geometry``: keep the
     file's geoms (a simulated plant needs them; a controller's model does not, and
     ``mj_kinematics`` places every geom at every evaluation: about 0.27 us of the SCARA's
-    0.41, 0.5 us on the 7-joint arm). Without it the geoms, contact pairs and sensors are
-    left out when the bodies' inertials do not come from the geoms (as in the packaged
-    models), which leaves every body's mass and inertia as they were. ``object_body``: a body
+    0.41, 0.5 us on the 7-joint arm). Without it the geoms, contact pairs and sensors, the
+    sites other than ``site`` and the mocap bodies are left out when the bodies' inertials
+    do not come from the geoms (as in the packaged models), which leaves every body's mass
+    and inertia as they were. ``object_body``: a body
     rigidly attached at E whose inertial is the held object's nominal one (set with
     :meth:`set_object_inertial`); by default the body that carries site E if it is welded to
     its parent, else none.
@@ -97,7 +98,7 @@ class RobotModel:
             site = "E"
         else:
             try:
-                self.model = _load_mjcf(self.path, geometry)
+                self.model = _load_mjcf(self.path, geometry, site)
             except ValueError as err:  # MuJoCo's parser: one line
                 raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
                                      self.path) from None
@@ -261,9 +262,13 @@ class RobotModel:
         return B
 
 
-def _load_mjcf(path: str, geometry: bool) -> mujoco.MjModel:
+def _load_mjcf(path: str, geometry: bool, site: str) -> mujoco.MjModel:
     """The MJCF compiled, with its geoms, or without them (and without the contact pairs and
-    sensors that may name them) when no body's inertial comes from its geoms."""
+    sensors that may name them) when no body's inertial comes from its geoms, and then also
+    without the sites other than ``site`` and the mocap bodies (fixed in the world, not part
+    of the arm: the SCARA's wall) that carry neither a body nor ``site``: mj_kinematics
+    places each of them at every evaluation, and the robot model's M, c, J and E's pose are
+    the same to the bit without them."""
     spec = mujoco.MjSpec.from_file(path)
     mode = spec.compiler.inertiafromgeom
     from_geoms = mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or (
@@ -271,12 +276,15 @@ def _load_mjcf(path: str, geometry: bool) -> mujoco.MjModel:
         and any(b.geoms and not b.explicitinertial for b in spec.bodies[1:]))
     if geometry or from_geoms:
         return spec.compile()
-    for element in [*spec.geoms, *spec.pairs, *spec.sensors]:
+    sites = [s for s in spec.sites if s.name != site]
+    mocap = [b for b in spec.bodies[1:]
+             if b.mocap and not b.bodies and all(s.name != site for s in b.sites)]
+    for element in [*spec.geoms, *spec.pairs, *spec.sensors, *sites, *mocap]:
         spec.delete(element)
     try:
         return spec.compile()
-    except ValueError:  # something else names a geom (a tendon's wrap): the file as it is
-        return mujoco.MjModel.from_xml_path(path)
+    except ValueError:  # something else names a geom or a site (a tendon's wrap, a site
+        return mujoco.MjModel.from_xml_path(path)  # actuator): the file as it is
 
 
 def _body_to_site(m: mujoco.MjModel, body: int, site: int) -> tuple[Array, Array]:

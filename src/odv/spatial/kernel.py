@@ -8,7 +8,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mv(A, o, x0, x1, x2):
     """A x, A at A[o:o+9]."""
     return (A[o] * x0 + A[o + 1] * x1 + A[o + 2] * x2,
@@ -16,7 +16,7 @@ def mv(A, o, x0, x1, x2):
             A[o + 6] * x0 + A[o + 7] * x1 + A[o + 8] * x2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mtv(A, o, x0, x1, x2):
     """A^T x, A at A[o:o+9]."""
     return (A[o] * x0 + A[o + 3] * x1 + A[o + 6] * x2,
@@ -24,13 +24,13 @@ def mtv(A, o, x0, x1, x2):
             A[o + 2] * x0 + A[o + 5] * x1 + A[o + 8] * x2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cross(a0, a1, a2, b0, b1, b2):
     """a x b."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mm(A, a, B, b, C, c):
     """C = A B (each row-major 3x3 at its offset; C may not alias A or B)."""
     for i in range(3):
@@ -39,7 +39,7 @@ def mm(A, a, B, b, C, c):
                                 + A[a + 3 * i + 2] * B[b + 6 + j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mtm(A, a, B, b, C, c):
     """C = A^T B (each row-major 3x3 at its offset; C may not alias A or B)."""
     for i in range(3):
@@ -48,7 +48,7 @@ def mtm(A, a, B, b, C, c):
                                 + A[a + 6 + i] * B[b + 6 + j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mmt(A, a, B, b, C, c):
     """C = A B^T (each row-major 3x3 at its offset; C may not alias A or B)."""
     for i in range(3):
@@ -57,7 +57,7 @@ def mmt(A, a, B, b, C, c):
                                 + A[a + 3 * i + 2] * B[b + 3 * j + 2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def so3_exp(w0, w1, w2, R, o):
     """R[o:o+9] = exp([w x]), the rotation by |w| rad about w / |w| (Rodrigues; series near 0)."""
     th2 = w0 * w0 + w1 * w1 + w2 * w2
@@ -77,7 +77,7 @@ def so3_exp(w0, w1, w2, R, o):
     R[o + 8] = 1.0 - b * (w0 * w0 + w1 * w1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def quat_of(R, o):
     """The unit quaternion (w, x, y, z), w >= 0, of the rotation R[o:o+9] (Shepperd's method,
     as odv.spatial.rotation.quat_from_R)."""
@@ -85,7 +85,7 @@ def quat_of(R, o):
                             R[o + 7], R[o + 8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def quat_of_elements(r00, r01, r02, r10, r11, r12, r20, r21, r22):
     """quat_of for a rotation given by its nine elements (row-major)."""
     tr = r00 + r11 + r22
@@ -103,7 +103,7 @@ def quat_of_elements(r00, r01, r02, r10, r11, r12, r20, r21, r22):
     return w * s, x * s, y * s, z * s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def log_of_quat(w, x, y, z):
     """The rotation vector, |v| in [0, pi], of the unit quaternion (w, x, y, z), w >= 0:
     atan2 of the quaternion keeps full precision up to the half turn, where the matrix's
@@ -116,7 +116,7 @@ def log_of_quat(w, x, y, z):
     return k * x, k * y, k * z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def so3_log(R, o):
     """The rotation vector w, |w| in [0, pi], with exp([w x]) = R[o:o+9]."""
     w, x, y, z = quat_of(R, o)

@@ -29,7 +29,9 @@ p_OC = p_OC0 + v_C t and q_OC = exp(w_C t) (x) q_OC0, evaluated at each RK4 stag
 
 Compiled with ``cache=True`` (the machine code is stored in ``__pycache__`` next to this file;
 numba invalidates it by this file's modification time, which is why the layout constants live
-here: they are frozen into the machine code). No ``fastmath``. ``NUMBA_DISABLE_JIT=1`` runs
+here: they are frozen into the machine code). No ``fastmath`` (the NaN checks must hold);
+``error_model="numpy"``: no check for a division by zero (every divisor is a validated
+parameter or guarded), whose branches cost the hot path. ``NUMBA_DISABLE_JIT=1`` runs
 the same functions as plain Python (for a debugger).
 """
 
@@ -114,7 +116,7 @@ HALF_PI = 0.5 * math.pi
 
 
 # ---------------------------------------------------------------- quaternions
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _R_from_q(q0, q1, q2, q3, R, o):
     """Rotation matrix (row-major, at R[o:o+9]) of a not necessarily unit quaternion wxyz."""
     n = 1.0 / (q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
@@ -129,7 +131,7 @@ def _R_from_q(q0, q1, q2, q3, R, o):
     R[o + 8] = 1 - 2 * n * (q1 * q1 + q2 * q2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _quat_mul(aw, ax, ay, az, bw, bx, by, bz):
     """Hamilton product a (x) b of quaternions wxyz."""
     return (aw * bw - ax * bx - ay * by - az * bz,
@@ -139,7 +141,7 @@ def _quat_mul(aw, ax, ay, az, bw, bx, by, bz):
 
 
 # ---------------------------------------------------------------- the compliance centre
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _centre_at(S, tau):
     """C's pose tau after S[S_C_T] into S_C_P, S_C_Q, S_C_R, S_C_QCONJ."""
     t = S[S_C_T] + tau
@@ -167,7 +169,7 @@ def _centre_at(S, tau):
 
 
 # ---------------------------------------------------------------- orientation laws
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _euler_error(W, ro):
     """Eq. (3) from ^C R_G at W[ro:ro+9]: phi_GC = (dphi, dtheta - pi/2, dpsi), sin dtheta,
     and cos dphi, sin dphi, cos dtheta.
@@ -191,7 +193,7 @@ def _euler_error(W, ro):
     return dphi, dtheta - HALF_PI, dpsi, st, cf, sf, a22
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _euler_torque(P, W, ro, w0, w1, w2):
     """Eqs. (3)-(6): the impedance torque on G in G, and sin dtheta.
 
@@ -226,7 +228,7 @@ def _euler_torque(P, W, ro, w0, w1, w2):
     return x0, x1, x2, st
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _quaternion_torque(P, W, ro, e0, e1, e2, e3, w0, w1, w2):
     """Singularity-free law: -grad of 2 q_v^T K_Theta q_v minus damping, on G in G.
 
@@ -247,7 +249,7 @@ def _quaternion_torque(P, W, ro, e0, e1, e2, e3, w0, w1, w2):
 # ---------------------------------------------------------------- dynamics
 # not inline="always": vim_step evaluates it five times, and inlining all five at numba's IR
 # level takes the first compile from ~12 s to ~47 s for ~0.2 us less per step
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _deriv(P, S, Y, yo, tau, out, oo):
     """Right-hand side at Y[yo:yo+13], stage time tau: eqs. (2)/(7), (4)/(10), (8), (9).
 
@@ -315,7 +317,7 @@ def _deriv(P, S, Y, yo, tau, out, oo):
     out[oo + 6] = 0.5 * (q0 * w2 + q1 * w1 - q2 * w0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _rates(P, S, out, oo):
     """dv/dt and dw/dt into out[oo+7:oo+13] from the terms at S_T and the wrench at S_F;
     S_SIN_LAST lowered to the Euler law's sin dtheta when that is smaller."""
@@ -332,7 +334,7 @@ def _rates(P, S, out, oo):
         S[S_SIN_LAST] = S[T + 15]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _accelerations(P, S):
     """S_ACC: dv_OG_G, dw_OG_G at the state (C now, the held wrench); S_SIN_LAST kept. The
     rates land in S_K, the first RK4 stage of the next step, which only has to apply its
@@ -346,7 +348,7 @@ def _accelerations(P, S):
     S[S_K1_READY] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vim_step(P, S, F, fo):
     """One period dt with the wrench F[fo:fo+6] = [f; n] at G in G held (zero-order hold).
 
@@ -398,7 +400,7 @@ def vim_step(P, S, F, fo):
     _accelerations(P, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vim_update(P, S):
     """After the state or C was written into S: C's pose at S[S_C_T], R_OG, accelerations."""
     _centre_at(S, 0.0)
@@ -408,7 +410,7 @@ def vim_update(P, S):
 
 
 # ---------------------------------------------------------------- energy
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _kinetic(P, S):
     y = S_Y
     v0, v1, v2 = S[y + 7], S[y + 8], S[y + 9]
@@ -417,7 +419,7 @@ def _kinetic(P, S):
     return 0.5 * P[P_M] * (v0 * v0 + v1 * v1 + v2 * v2) + 0.5 * (w0 * i0 + w1 * i1 + w2 * i2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _potential(P, S):
     y = S_Y
     pc = S_C_P
@@ -444,13 +446,13 @@ def _potential(P, S):
     return U
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vim_kinetic_energy(P, S):
     """0.5 m_d v.v + 0.5 w.(I w) [J]."""
     return _kinetic(P, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vim_potential_energy(P, S):
     """Springs about C plus virtual gravity [J]: 0.5 d^T K_P d (d = p_CG in G's or C's axes)
     - m_d g_v . p_OG, plus 2 q_v^T K_Theta q_v (quaternion law) or 0.5 phi^T K_Theta phi
@@ -458,7 +460,7 @@ def vim_potential_energy(P, S):
     return _potential(P, S)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vim_energy(P, S):
     """Kinetic plus potential energy [J]."""
     return _kinetic(P, S) + _potential(P, S)
