@@ -270,6 +270,37 @@ def _pinv_apply(S, js, am, y, n, r, out, oo):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _pinv_apply2(S, js, am, y1, y2, n, r, out1, o1, out2, o2):
+    """_pinv_apply on two right-hand sides at once, S[y1:y1+r] into out1[o1:o1+n] and
+    S[y2:y2+r] into out2[o2:o2+n]: the same operations on each, in the same order, so the
+    same numbers; side by side, the two chains of divisions overlap instead of following
+    each other."""
+    for i in range(r):  # L u = y
+        t1, t2 = S[y1 + i], S[y2 + i]
+        for p in range(i):
+            a = S[am + i * r + p]
+            t1 -= a * S[y1 + p]
+            t2 -= a * S[y2 + p]
+        d = S[am + i * r + i]
+        S[y1 + i], S[y2 + i] = t1 / d, t2 / d
+    for i in range(r - 1, -1, -1):  # L^T x = u
+        t1, t2 = S[y1 + i], S[y2 + i]
+        for p in range(i + 1, r):
+            a = S[am + p * r + i]
+            t1 -= a * S[y1 + p]
+            t2 -= a * S[y2 + p]
+        d = S[am + i * r + i]
+        S[y1 + i], S[y2 + i] = t1 / d, t2 / d
+    for k in range(n):
+        t1, t2 = 0.0, 0.0
+        for i in range(r):
+            a = S[js + i * n + k]
+            t1 += a * S[y1 + i]
+            t2 += a * S[y2 + i]
+        out1[o1 + k], out2[o2 + k] = t1, t2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _project_rows(P, basis, r, X, xo, S, y):
     """S[y:y+r] = B^T X[xo:xo+6] (the r rendered components of a 6-vector)."""
     for i in range(r):
@@ -317,15 +348,15 @@ def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_
     kp, kd = P[P_KP], P[P_KD]
     for i in range(6):
         S[a6 + i] = (X[Ao + i] + kd * (X[Vo + i] - RW[oV + i]) + kp * S[e + i]) - RW[oD + i]
-    # 3. the rendered directions, damped least squares
+    # 3. the rendered directions, damped least squares: qdd_cmd = J_S^+ B^T a and (for 4.)
+    # qd_ref = J_S^+ B^T V_ref together (z is scratch until the null space's posture)
     _dls_factor(P, S, RW, oJ, n, r, basis, js, am)
     _project_rows(P, basis, r, S, a6, S, y)
-    _pinv_apply(S, js, am, y, n, r, S, qddc)
+    _project_rows(P, basis, r, X, Vo, S, z)
+    _pinv_apply2(S, js, am, y, z, n, r, S, qddc, S, qdref)
     # null space: posture, damping, joint limits; z -= J_S^+ J_S z
     _null_space(P, S, q, qo, qd, qdo, n, r, P[P_KN], P[P_DN], P[P_LIM_GAIN], z, qddc)
     # 4. computed torque, friction at the reference joint rate
-    _project_rows(P, basis, r, X, Vo, S, y)
-    _pinv_apply(S, js, am, y, n, r, S, qdref)
     if n > r:  # the measured motion in the null space is the reference's there
         for k in range(n):
             S[z + k] = qd[qdo + k]
