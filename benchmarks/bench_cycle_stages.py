@@ -26,11 +26,28 @@ CHUNK = 50
 
 
 @njit
-def _loop_cycle(W, O, RI, Q, QD, FF, k0, n):
-    mode = flush_subnormals()  # as cycle_entry (odv.fpmode)
+def _loop_stage(which, W, O, RI, Q, QD, FF, k0, n):
+    """n calls of one stage (0: the whole cycle_step, 1: the robot model, 2: stage_observe,
+    3: stage_virtual, 4: stage_control on the cycle's last reference), FTZ/DAZ set as
+    cycle_entry sets them (odv.fpmode)."""
+    mode = flush_subnormals()
+    RW = W[O[8]:O[9]]
+    X = np.empty(24)
+    S = W[O[1]:O[2]]
+    for j in range(24):
+        X[j] = S[18 + j]  # the cycle's p_ref, R_ref, V_ref, A_ref (odv.cycle S_P_REF..)
     for k in range(k0, k0 + n):
         i = k % Q.shape[0]
-        cycle_step(W, O, RI, Q[i], QD[i], FF[i])
+        if which == 0:
+            cycle_step(W, O, RI, Q[i], QD[i], FF[i])
+        elif which == 1:
+            RK.robot_eval(RI, RW, Q[i], 0, QD[i], 0)
+        elif which == 2:
+            stage_observe(W, O, RI, Q[i], QD[i], FF[i])
+        elif which == 3:
+            stage_virtual(W, O)
+        else:
+            stage_control(W, O, RI, Q[i], QD[i], X, False)
     restore_mode(mode)
 
 
@@ -44,46 +61,6 @@ def _loop_entry(CI, Q, QD, FF, out, k0, n):
 @njit
 def _noop(CI, a, b, c, out):
     return 0
-
-
-@njit
-def _loop_robot(W, O, RI, Q, QD, FF, k0, n):
-    mode = flush_subnormals()  # as cycle_entry (odv.fpmode)
-    RW = W[O[8]:O[9]]
-    for k in range(k0, k0 + n):
-        i = k % Q.shape[0]
-        RK.robot_eval(RI, RW, Q[i], 0, QD[i], 0)
-    restore_mode(mode)
-
-
-@njit
-def _loop_observe(W, O, RI, Q, QD, FF, k0, n):
-    mode = flush_subnormals()  # as cycle_entry (odv.fpmode)
-    for k in range(k0, k0 + n):
-        i = k % Q.shape[0]
-        stage_observe(W, O, RI, Q[i], QD[i], FF[i])
-    restore_mode(mode)
-
-
-@njit
-def _loop_virtual(W, O, RI, Q, QD, FF, k0, n):
-    mode = flush_subnormals()  # as cycle_entry (odv.fpmode)
-    for _ in range(k0, k0 + n):
-        stage_virtual(W, O)
-    restore_mode(mode)
-
-
-@njit
-def _loop_control(W, O, RI, Q, QD, FF, k0, n):
-    mode = flush_subnormals()  # as cycle_entry (odv.fpmode)
-    X = np.empty(24)
-    S = W[O[1]:O[2]]
-    for j in range(24):
-        X[j] = S[18 + j]  # the cycle's p_ref, R_ref, V_ref, A_ref (odv.cycle S_P_REF..)
-    for k in range(k0, k0 + n):
-        i = k % Q.shape[0]
-        stage_control(W, O, RI, Q[i], QD[i], X, False)
-    restore_mode(mode)
 
 
 @njit
@@ -177,16 +154,20 @@ def stages(name: str, n: int = 50_000) -> list[tuple[str, float]]:
         cycle.step(q[k], qd[k], F[k])
     Q, QD, FF = np.array(q), np.array(qd), np.array(F)
     args = (cycle.W, cycle.O, cycle.robot.RI, Q, QD, FF)
-    rows = [("cycle_step (all stages)", _median_us(_loop_cycle, args, n))]
-    rows.append(("robot model (robot_eval)", _median_us(_loop_robot, args, n)))
+
+    def stage(which: int) -> float:
+        return _median_us(_loop_stage, (which, *args), n)
+
+    rows = [("cycle_step (all stages)", stage(0))]
+    rows.append(("robot model (robot_eval)", stage(1)))
     RW, RI = cycle.robot.RW, cycle.robot.RI
     for code, fname in enumerate(KINEMATICS):  # _loop_mujoco's codes are KINEMATICS' order
         rows.append((f"  {fname}", _median_us(_loop_mujoco, (RI, code, RW), n)))
-    obs = _median_us(_loop_observe, args, n)
+    obs = stage(2)
     rows.append(("observe (robot model, observer, estimate at E, B, G)", obs))
     rows.append(("  observer and estimate alone (difference)", obs - rows[1][1]))
-    rows.append(("virtual model step and E's reference", _median_us(_loop_virtual, args, n)))
-    rows.append(("controller", _median_us(_loop_control, args, n)))
+    rows.append(("virtual model step and E's reference", stage(3)))
+    rows.append(("controller", stage(4)))
     rows.append(("the rest of cycle_step (sample check, stages' glue)",
                  rows[0][1] - obs - rows[-2][1] - rows[-1][1]))
     cycle.reset(q0, F[0])
