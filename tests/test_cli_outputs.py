@@ -300,3 +300,54 @@ def _session(proc: subprocess.Popen) -> list[str]:
     """The processes of ``proc``'s session (it and the pool it started)."""
     out = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
     return out.stdout.split()
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_inside_a_callback_from_c_still_stops_the_command(monkeypatch, capsys, signum,
+                                                                   code):
+    """A signal whose handler runs inside a callback from C (numba's compiler calls Python
+    while it loads a kernel from the cache) raises there, where Python drops the exception
+    ("Exception ignored on calling ctypes callback function"): the command must stop all the
+    same, with its one line and 128 + the signal."""
+    import ctypes
+
+    import odv.compiled as C
+
+    ran_on = []
+
+    def command() -> int:
+        ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signum))()
+        for _ in range(100):  # the work that follows, in Python
+            time.sleep(0.002)
+        ran_on.append(True)
+        return 0
+
+    monkeypatch.setattr(C, "main", command)
+    previous = signal.getsignal(signal.SIGALRM)
+    assert main(["compile"]) == code
+    err = capsys.readouterr().err
+    assert "Exception ignored" not in err and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"odv: stopped by {signal.Signals(signum).name}"
+    assert ran_on == []
+    assert signal.getsignal(signal.SIGALRM) is previous
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_an_extension_module_initialises_stops_the_command(monkeypatch, capsys,
+                                                                        signum, code):
+    """A signal while a compiled extension initialises (``import mujoco``: pybind11 turns
+    the KeyboardInterrupt into "ImportError: initialization failed", from it) is the
+    interrupt: its one line and 128 + the signal, no traceback."""
+    import odv.compiled as C
+
+    def command() -> int:
+        try:
+            signal.raise_signal(signum)
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+        return 0
+
+    monkeypatch.setattr(C, "main", command)
+    assert main(["compile"]) == code
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [f"odv: stopped by {signal.Signals(signum).name}"]

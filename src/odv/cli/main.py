@@ -13,7 +13,8 @@ import argparse
 import gc
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from odv import __version__
 from odv.errors import ParameterError
@@ -80,9 +81,34 @@ def _raise_interrupted(signum: int, frame: object) -> None:
     raise Interrupted(signum)
 
 
+_dropped: list[int] = []  # a signal whose Interrupted Python dropped, to be raised again
+
+
+def _unraisable(default: Callable[[Any], object]) -> Callable[[Any], None]:
+    """sys.unraisablehook while a command runs: an :class:`Interrupted` raised inside a
+    callback from C (numba's compiler calls Python while it loads a kernel from its cache; a
+    __del__) is dropped by Python with an "Exception ignored" message, and the command would
+    run on. It is raised again instead, 1 ms later (SIGALRM), once the callback returned."""
+
+    def hook(unraisable: Any) -> None:
+        exc = unraisable.exc_value
+        if not isinstance(exc, Interrupted):
+            default(unraisable)
+            return
+        _dropped[:] = [exc.signum]
+        signal.setitimer(signal.ITIMER_REAL, 0.001)
+
+    return hook
+
+
+def _raise_dropped(signum: int, frame: object) -> None:
+    if _dropped:
+        raise Interrupted(_dropped.pop())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit status (see the module's docstring)."""
-    previous = _handle_signals()
+    previous, hook = _handle_signals()
     # A command imports about a million objects (numba, MuJoCo, scipy, matplotlib) and makes
     # few reference cycles: at Python's default (a collection every 700 allocations) the
     # collector scanned them some 600 times, 0.4 s of an `odv simulate`; every 10,000: 40 times
@@ -90,24 +116,50 @@ def main(argv: Sequence[str] | None = None) -> int:
     gc.set_threshold(10_000, 10, 10)
     try:
         return _main(argv)
-    except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", signal.SIGINT)
+    except BaseException as exc:
+        interrupt = _interrupt(exc)
+        if interrupt is None:
+            raise
+        signum = getattr(interrupt, "signum", signal.SIGINT)
         print(f"odv: stopped by {signal.Signals(signum).name}", file=sys.stderr)
         return 128 + signum
     finally:
         gc.set_threshold(*thresholds)
+        if hook is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            _dropped.clear()
+            sys.unraisablehook = hook
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 
 
-def _handle_signals() -> dict:
+def _interrupt(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The interrupt that ``exc`` is, or was raised from (an extension module that
+    initialised when the signal came turns it into "ImportError: initialization failed")."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _handle_signals() -> tuple[dict, Callable[[Any], object] | None]:
     """SIGTERM and SIGINT raise :class:`Interrupted` (main thread only: in-process callers
-    from other threads keep theirs); returns the previous handlers."""
+    from other threads keep theirs), also from a callback from C (:func:`_unraisable`);
+    returns the previous handlers and sys.unraisablehook (None: left as it was)."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
-        return {}
-    return {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM, signal.SIGINT)}
+        return {}, None
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM, signal.SIGINT)}
+    if not hasattr(signal, "setitimer"):  # Windows
+        return previous, None
+    previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _raise_dropped)
+    hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(hook)
+    return previous, hook
 
 
 def _main(argv: Sequence[str] | None) -> int:
