@@ -143,3 +143,16 @@ def _alive(pid: int) -> bool:
             return f.read().split(")")[-1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_a_child_killed_before_the_call_is_the_calls_error_in_one_line():
+    """The child killed while the parent runs (the out-of-memory killer, a kill by its pid):
+    the call's error names the signal, no broken pipe."""
+    with ForkedCall() as child:
+        pid = child._proc.pid
+        os.kill(pid, signal.SIGKILL)
+        child._proc.join()
+        child.submit(_where, 1.0)
+        with pytest.raises(ChildProcessError, match=r"^_where ended without a result in its "
+                           r"child process \(killed by SIGKILL\)$"):
+            child.result()

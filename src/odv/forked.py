@@ -66,7 +66,10 @@ class ForkedCall:
             raise RuntimeError("ForkedCall runs one call")
         self._call = (fn, args, kwargs)
         if self._proc is not None:
-            self._conn.send(self._call)
+            try:
+                self._conn.send(self._call)
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # the child is gone: result() says how it ended
 
     def result(self) -> object:
         """Wait for the call; its return value, or its exception raised here (module doc)."""
