@@ -193,6 +193,35 @@ def test_an_unwritable_cache_runs_compiled_in_memory(monkeypatch, capsys):
     assert "not writable (PermissionError" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("kind", ["file", "below a file"])
+def test_numba_cache_dir_that_numba_cannot_use_keeps_the_cache_beside_the_sources(
+        tmp_path, monkeypatch, capsys, kind):
+    """NUMBA_CACHE_DIR naming a file (or a path below one): numba caches beside odv's
+    sources then, so odv's stamp of the sources is read there and a cache that is fresh
+    stays (it was removed at every start, every kernel compiled again: a minute a run)."""
+    import odv.compiled as C
+
+    tree = tmp_path / "__pycache__"
+    tree.mkdir()
+    kernel = tree / "cycle.cycle_step-130.py311.nbi"
+    kernel.write_bytes(b"")
+    (tree / "odv_sources.sha1").write_text("the digest")
+    monkeypatch.setattr(C, "IN_TREE", tree)
+    monkeypatch.setattr(C, "_sources_digest", lambda: "the digest")
+    monkeypatch.setattr(C, "cache_files", lambda: [kernel])
+    monkeypatch.setattr(C, "_warned", set())
+    (tmp_path / "a_file").write_text("")
+    env = tmp_path / "a_file" if kind == "file" else tmp_path / "a_file" / "numba"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(env))
+    assert C.cache_dir() == tree
+    assert C.ensure_fresh_cache() is False and kernel.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"warning: odv: NUMBA_CACHE_DIR={env} is not a directory numba can "
+                   f"create: numba caches in {tree} instead"]
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "new"))  # numba creates it
+    assert C.cache_dir() == tmp_path / "new"
+
+
 def _start(args: list[str], tmp_path: Path, wait_for: str) -> subprocess.Popen:
     """odv in a subprocess (its own process group), once ``wait_for`` is on its stderr."""
     err = tmp_path / "stderr.txt"

@@ -117,11 +117,28 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
+#: where numba caches odv's kernels without NUMBA_CACHE_DIR: beside the sources
+IN_TREE = Path(__file__).parent / "__pycache__"
+
+
 def cache_dir() -> Path:
     """Where odv keeps what it derives from its sources once (the stamp below, the filter
-    designs of odv.estimation.designs): odv's ``__pycache__``, or ``NUMBA_CACHE_DIR``."""
-    return (Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR")
-            else Path(__file__).parent / "__pycache__")
+    designs of odv.estimation.designs): where numba caches, ``NUMBA_CACHE_DIR`` or odv's
+    ``__pycache__``. numba passes over a NUMBA_CACHE_DIR that is not a directory and that it
+    cannot create (a file, a path below a file) and caches beside the sources: so does odv,
+    with a warning."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if not env:
+        return IN_TREE
+    p = Path(env)
+    top = p
+    while not top.exists() and top != top.parent:
+        top = top.parent
+    if top.is_dir():  # a directory, or one numba can create below one
+        return p
+    _warn(f"NUMBA_CACHE_DIR={env} is not a directory numba can create: numba caches in "
+          f"{IN_TREE} instead")
+    return IN_TREE
 
 
 def ensure_fresh_cache() -> bool:
