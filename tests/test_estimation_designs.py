@@ -86,7 +86,54 @@ def test_an_unreadable_file_is_rebuilt_with_one_warning(store, capsys, text):
     numd, dend = _scipy(*q_filter_coeffs(WN, ZETA))
     np.testing.assert_array_equal(den, dend / dend[0])
     doc = json.loads(store.read_text())  # rewritten whole, readable
-    assert doc["format"] == 1 and len(doc["designs"]) == 1
+    assert doc["format"] == designs._FORMAT and len(doc["designs"]) == 1
+
+
+def _corrupt(text: str, kind: str) -> str | bytes:
+    doc = json.loads(text)
+    (key, (num, den)), = doc["designs"].items()
+    if kind == "bytes":
+        return bytes(range(128, 256)) * 8
+    if kind == "digit":  # one digit of one coefficient changed: still a number
+        s = repr(den[1])
+        i = next(i for i in range(len(s) - 1, -1, -1) if s[i].isdigit() and s[i] != "0")
+        den[1] = float(s[:i] + str(int(s[i]) - 1) + s[i + 1:])
+    elif kind == "nan":
+        num[0] = float("nan")
+    elif kind == "huge":
+        return text.replace(repr(den[1]), "1" + "0" * 400, 1)
+    elif kind == "one array":
+        doc["designs"][key] = [num]
+    elif kind == "empty arrays":
+        doc["designs"][key] = [[], []]
+    elif kind == "longer":
+        den += [0.5, 0.25]
+    elif kind == "zero denominator":
+        doc["designs"][key] = [num, [0.0, 0.0, 0.0]]
+    return json.dumps(doc)
+
+
+@pytest.mark.parametrize("kind", ["bytes", "digit", "nan", "huge", "one array",
+                                  "empty arrays", "longer", "zero denominator"])
+def test_a_damaged_design_is_never_used(store, capsys, kind):
+    """A file damaged into another readable one (a changed digit, a coefficient that is not
+    finite, an array lost or grown) or into bytes that are not text: the design is computed
+    again, bit for bit scipy's, with one warning; the file is rewritten whole."""
+    G = q_filter_coeffs(WN, ZETA)
+    discretise(G, DT)
+    damaged = _corrupt(store.read_text(), kind)
+    (store.write_bytes if isinstance(damaged, bytes) else store.write_text)(damaged)
+    designs.forget()
+    _sampled.cache_clear()
+    capsys.readouterr()
+    num, den = discretise(G, DT)
+    numd, dend = _scipy(*G)
+    np.testing.assert_array_equal(den, dend / dend[0])
+    np.testing.assert_array_equal(num[-numd.size:], numd / dend[0])
+    err = capsys.readouterr().err
+    assert err.count("warning: odv: filter-design cache") == 1 and "rebuilt" in err
+    designs.forget()
+    assert len(designs._load()) == 1  # rewritten whole, readable
 
 
 def test_an_unwritable_place_leaves_the_designs_computed(tmp_path, monkeypatch, capsys):

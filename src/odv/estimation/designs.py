@@ -6,15 +6,18 @@ same ones at every start. :func:`cached` returns a stored design, or computes it
 and stores it in ``designs.json`` beside numba's cache of odv's kernels (odv's
 ``__pycache__``, or ``NUMBA_CACHE_DIR``); the newest 1000 are kept. A design is stored under
 its exact inputs and scipy's version, as the shortest decimals that read back the same
-doubles: a stored design is bit for bit what scipy returned. A file that cannot be read (cut
-short, corrupt) is a miss for every design, with one warning, and is rewritten whole at the
-next store; one that cannot be written (a read-only install) leaves each process computing
-its designs.
+doubles: a stored design is bit for bit what scipy returned. The file carries the SHA-256 of
+its designs: a file that cannot be read or does not match it (cut short, a changed digit, a
+number that is not finite, an array lost) is a miss for every design, with one warning, and
+is rewritten whole at the next store; one that cannot be written (a read-only install) leaves
+each process computing its designs.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -22,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 FILE = "designs.json"
-_FORMAT = 1
+_FORMAT = 2  #: 2: with the designs' SHA-256
 _MAX = 1000  #: designs kept (about 250 bytes each)
 
 _table: dict[str, list[list[float]]] | None = None  # this process's copy of the file
@@ -53,7 +56,8 @@ def cached(kind: str, inputs: Sequence[object],
     for old in list(table)[:-_MAX]:  # a study of many filters: keep the newest
         del table[old]
     try:
-        write_atomic(path(), json.dumps({"format": _FORMAT, "designs": table}) + "\n")
+        write_atomic(path(), json.dumps({"format": _FORMAT, "sha256": _digest(table),
+                                         "designs": table}) + "\n")
     except OSError:
         pass  # a read-only install: computed again in the next process
     return arrays
@@ -68,25 +72,39 @@ def _load() -> dict[str, list[list[float]]]:
 
 def _read(p: Path) -> dict[str, list[list[float]]]:
     try:
-        text = p.read_text()
+        data = p.read_bytes()
     except (FileNotFoundError, NotADirectoryError):  # none yet
         return {}
     except OSError as exc:
         _warn(p, exc)
         return {}
     try:
-        doc = json.loads(text)
+        doc = json.loads(data)  # bytes that are not UTF-8: a ValueError
         table = doc["designs"]
-        ok = doc["format"] == _FORMAT and isinstance(table, dict) and all(
-            isinstance(v, list) and all(isinstance(a, list) for a in v) for v in table.values())
-        if not ok:
+        if doc["format"] != _FORMAT or not isinstance(table, dict) or not all(
+                isinstance(v, list) and v and all(_numbers(a) for a in v)
+                for v in table.values()):
             raise ValueError("not a table of designs")
-        for arrays in table.values():  # every number a float: no surprise at lookup
-            np.array([x for a in arrays for x in a], dtype=float)
+        if doc["sha256"] != _digest(table):
+            raise ValueError("the designs do not match their SHA-256")
     except (ValueError, KeyError, TypeError) as exc:
         _warn(p, exc)
         return {}
     return table
+
+
+def _numbers(a: object) -> bool:
+    """Whether ``a`` is a non-empty list of finite numbers (a stored array)."""
+    if not isinstance(a, list) or not a:
+        return False
+    try:
+        return all(type(x) in (int, float) and math.isfinite(x) for x in a)
+    except OverflowError:  # an integer beyond the doubles
+        return False
+
+
+def _digest(table: dict[str, list[list[float]]]) -> str:
+    return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()
 
 
 def _warn(p: Path, exc: Exception) -> None:
