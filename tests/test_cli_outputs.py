@@ -52,6 +52,35 @@ def test_an_interrupted_write_leaves_no_temporary_file(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_full_disk_names_the_file_in_its_one_line(tmp_path, monkeypatch, capsys):
+    """The disk filling up while a run is written: one line naming the file (the write
+    itself raised "No space left on device" without it), exit 1, nothing left."""
+    import odv.config
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, fd, mode):
+            self.f = real(fd, mode)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def write(self, text):
+            raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(odv.config.os, "fdopen", Full)
+    out = tmp_path / "run"
+    assert main(["simulate", "E2", *SHORT, "--out", str(out)]) == 1
+    err = [x for x in capsys.readouterr().err.strip().splitlines() if x.startswith("error")]
+    assert len(err) == 1 and err[0].startswith(f"error: {out.parent}/.run.partial-")
+    assert err[0].endswith(": No space left on device")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_staged_directory_is_whole_or_absent(tmp_path):
     out = tmp_path / "run"
     with staged(out) as tmp:

@@ -213,8 +213,10 @@ def write_atomic(path: str | os.PathLike[str], text: str | bytes) -> None:
         with os.fdopen(fd, mode) as fh:
             fh.write(text)
         os.replace(tmp, p)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(p)  # a full disk: the write names no file
         raise
 
 
