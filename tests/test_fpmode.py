@@ -79,3 +79,32 @@ def test_flushed_sets_the_bits_and_restores_them_after_an_exception():
         raise KeyError("out")
     assert fpmode.current_mode() == mode
     _ieee_outside()
+
+
+@needs_x86
+def test_an_error_inside_the_compiled_cycle_leaves_the_callers_mode():
+    """numba raises ZeroDivisionError for a float division by zero: a cycle whose virtual mass
+    was zeroed in its workspace raises from inside its flushed section, and the caller's mode
+    (IEEE) is back all the same."""
+    from odv.virtual import kernel as VK
+
+    _, cyc, q0, qd0, F0 = _at_rest("E2")
+    mode = fpmode.current_mode()
+    cyc.reset(q0, F0)
+    cyc.vim.P[VK.P_M] = 0.0
+    with pytest.raises(ZeroDivisionError):
+        cyc.step(q0, qd0, F0)
+    assert fpmode.current_mode() == mode
+    _ieee_outside()
+
+
+@pytest.mark.parametrize("key", ["virtual_object.mass", "virtual_object.euler_sin_min",
+                                 "observer.mass", "passivity.stop_energy"])
+def test_a_subnormal_positive_parameter_is_refused(key):
+    """A positive parameter below the smallest normal double is zero inside the flushed
+    cycle (a virtual mass of 1e-310 kg divided by zero there): refused, named."""
+    from odv.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=key.split(".")[1] + ": must be > 0"):
+        load_scenario("E2", [f"{key}=1e-310"])
+    load_scenario("E2", [f"{key}=1e-300"] if key != "virtual_object.mass" else [])

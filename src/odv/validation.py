@@ -10,6 +10,7 @@ A new key that costs time or memory adds an entry with :func:`limit` and checks 
 from __future__ import annotations
 
 import contextlib
+import sys
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import cast
@@ -68,6 +69,10 @@ def positive(key: str, value: object, unit: str = "") -> float:
     x = finite(key, value)
     if x <= 0.0:
         raise ParameterError(key, f"must be > 0{' ' + unit if unit else ''}", value)
+    if x < sys.float_info.min:  # subnormal: flushed to 0 inside the control cycle (odv.fpmode)
+        raise ParameterError(key, f"must be > 0{' ' + unit if unit else ''} and a normal "
+                             f"number (>= {sys.float_info.min:.3g}: a subnormal one is 0 in "
+                             "the control cycle)", value)
     return x
 
 
