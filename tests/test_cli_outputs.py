@@ -145,6 +145,20 @@ def test_a_diverging_run_exits_3_with_one_line_and_metrics_say_so(tmp_path, caps
     assert json.loads((out / "provenance.json").read_text())["outcome"] == "diverged"
 
 
+def test_a_reference_that_is_no_longer_finite_is_a_divergence(tmp_path, capsys):
+    """A virtual mass of 1e-300 kg: the first VIM step overflows and E's reference is NaN
+    from then on; the controller refuses it (zero torque, counted), and the tracking error,
+    NaN, was never above its bound: the run was called completed (exit 0). It diverged."""
+    out = tmp_path / "run"
+    code = main(["simulate", "E2", *SHORT, "--set", "virtual_object.mass=1e-300",
+                 "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3
+    assert err[-1].startswith("odv: E2 diverged: non-finite state at t = 0.00")
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["outcome"]["status"] == "diverged" and m["stability"]["diverged"] is True
+
+
 def test_runs_stopped_by_the_supervisor_or_oscillating_have_their_own_status():
     from odv.experiments.metrics import compute_metrics
     from odv.experiments.outputs import outcome

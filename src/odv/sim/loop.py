@@ -300,7 +300,10 @@ def log_period(IP, FP, PS, OS, FTS, ES, qpos, qvel, site_xpos, site_xmat, warn, 
         if abs(PS[qdt + i]) > FP[F_MAX_QD]:
             return 2
     e0, e1, e2 = xE0 - W[pr], xE1 - W[pr + 1], xE2 - W[pr + 2]
-    if math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) > FP[F_MAX_ERR]:
+    err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if not math.isfinite(err):  # E's reference (the VIM) no longer finite
+        return 1
+    if err > FP[F_MAX_ERR]:
         return 3
     for i in range(warn.shape[0]):
         if warn[i] != 0:
