@@ -87,7 +87,7 @@ def progress() -> tuple[int, int]:
     return _tally["done"], _tally["queued"]
 
 
-def _finished(_: Any) -> None:  # in the pool's result thread
+def _finished(_: Any) -> None:  # in the pool's result thread: a result or an error
     _tally["done"] += 1
 
 
@@ -98,7 +98,8 @@ class Pending:
     def __init__(self, fn: Callable[..., Any], jobs: list[tuple]) -> None:
         self.fn, self.jobs = fn, jobs
         self._async = None if _current is None else [
-            _current.apply_async(fn, job, callback=_finished) for job in jobs]
+            _current.apply_async(fn, job, callback=_finished, error_callback=_finished)
+            for job in jobs]  # a run that raised has ended too (get() raises its error)
         if _current is not None:
             _tally["queued"] += len(jobs)
 

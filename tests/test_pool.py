@@ -1,0 +1,27 @@
+"""odv reproduce's one pool of worker processes: what is queued ends, failed or not."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import pytest
+
+from odv.experiments.pool import progress, submit, workers
+
+
+def test_a_run_that_fails_on_the_pool_counts_as_ended_and_its_error_comes_back():
+    """odv reproduce waits, with progress lines, until the runs it queued have ended: a run
+    that raised never counted as ended, so the wait never did (the command hung, printing
+    'N of M runs done' every 10 s, instead of reporting the error)."""
+    from odv.experiments.reproduce import _progress_until
+
+    with workers(2):
+        pending = submit(math.sqrt, [(4.0,), (-1.0,), (9.0,)])  # -1: math domain error
+        waiter = threading.Thread(target=_progress_until, args=(3, 60.0), daemon=True)
+        waiter.start()
+        waiter.join(timeout=30)
+        assert not waiter.is_alive(), "the wait for the queued runs never ended"
+        assert progress() == (3, 3)
+        with pytest.raises(ValueError, match="math domain error"):
+            pending.get()
