@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import re
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -25,3 +28,21 @@ def test_a_run_that_fails_on_the_pool_counts_as_ended_and_its_error_comes_back()
         assert progress() == (3, 3)
         with pytest.raises(ValueError, match="math domain error"):
             pending.get()
+
+
+def test_a_worker_that_dies_is_one_error_not_a_hang():
+    """A worker killed while it runs (the out-of-memory killer, a kill by its pid): the pool
+    starts another, but the run it had is lost and a wait for it never ended (odv reproduce
+    hung with its workers idle). It is an error naming the worker, and the pool ends."""
+    code = ("import os, sys\n"
+            "from odv.experiments.pool import submit, workers\n"
+            "try:\n"
+            "    with workers(2):\n"
+            "        submit(os._exit, [(9,)]).get()\n"
+            "except ChildProcessError as exc:\n"
+            "    print(exc)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert re.fullmatch(r"a worker process \(pid \d+\) ended with exit status 9 while runs "
+                        r"were queued: its run is lost\n", p.stdout), p.stdout

@@ -9,6 +9,8 @@ runs first and waits for the results in the order it needs them.
 
 On an interrupt (Ctrl-C, SIGTERM) the workers are terminated at once and queued runs never
 start; the workers ignore Ctrl-C (the parent terminates them), so none prints a traceback.
+A worker that dies (killed) takes its run with it, which the pool would wait for forever:
+the command ends with a ChildProcessError naming it instead (one line).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import multiprocessing
 import multiprocessing.pool
 import os
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -54,11 +57,43 @@ def workers(processes: int | None = None) -> Iterator[multiprocessing.pool.Pool 
     pool = _start(n)
     _current = pool
     _tally.update(queued=0, done=0)
+    died: list[str] = []
+    stop = threading.Event()
+    watch = threading.Thread(target=_watch, args=(pool, stop, died), daemon=True)
+    if threading.current_thread() is threading.main_thread():  # where signals are handled
+        watch.start()
     try:
-        with pool:  # leaving it: terminate()
-            yield pool
+        yield pool
+    except KeyboardInterrupt:
+        if died:  # the watch interrupted the wait for the lost run
+            raise ChildProcessError(died[0]) from None
+        raise
     finally:
+        stop.set()  # before the workers are terminated: no death to report then
+        if watch.is_alive():
+            watch.join()
+        pool.terminate()
         _current = None
+
+
+def _watch(pool: multiprocessing.pool.Pool, stop: threading.Event, died: list[str]) -> None:
+    """A worker that ended (killed: the pool's workers end only when it does) took its run
+    with it, and the pool waits for that run forever: interrupt the main thread (a
+    KeyboardInterrupt there, turned into a ChildProcessError by :func:`workers`)."""
+    procs = list(pool._pool)  # type: ignore[attr-defined]
+    while not stop.wait(0.2):
+        for p in procs:
+            if p.exitcode is not None and not stop.is_set():
+                code = p.exitcode
+                how = (f"was killed by {signal.Signals(-code).name}" if code < 0
+                       else f"ended with exit status {code}")
+                died.append(f"a worker process (pid {p.pid}) {how} while runs were queued: "
+                            "its run is lost")
+                main = threading.main_thread().ident
+                assert main is not None
+                signal.pthread_kill(main, signal.SIGINT)
+                return
+        procs = list(pool._pool)  # type: ignore[attr-defined]
 
 
 def current() -> multiprocessing.pool.Pool | None:
