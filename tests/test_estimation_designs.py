@@ -65,6 +65,20 @@ def test_each_design_is_computed_once(store):
     assert b[1][0] == 1.0 / 3.0 and len(c) == 2
 
 
+def test_a_store_keeps_the_designs_another_process_stored_meanwhile(store):
+    """Each store rewrites the whole file: from a copy read before another process stored
+    its designs, that process's would be lost (test runs on several cores, odv reproduce's
+    workers)."""
+    designs.cached("test", ("a",), lambda: [np.array([1.0])])
+    stale = dict(designs._load())  # this process's copy, before the other one stores
+    designs.forget()  # the other process: reads the file, stores "b"
+    designs.cached("test", ("b",), lambda: [np.array([2.0])])
+    designs._table = stale  # back to this one: stores "c"
+    designs.cached("test", ("c",), lambda: [np.array([3.0])])
+    kept = json.loads(store.read_text())["designs"]
+    assert sorted(json.loads(key)[2][0] for key in kept) == ["a", "b", "c"]
+
+
 def test_the_newest_designs_are_kept(store, monkeypatch):
     monkeypatch.setattr(designs, "_MAX", 3)
     for k in range(5):

@@ -82,18 +82,20 @@ def test_flushed_sets_the_bits_and_restores_them_after_an_exception():
 
 
 @needs_x86
-def test_an_error_inside_the_compiled_cycle_leaves_the_callers_mode():
-    """numba raises ZeroDivisionError for a float division by zero: a cycle whose virtual mass
-    was zeroed in its workspace raises from inside its flushed section, and the caller's mode
-    (IEEE) is back all the same."""
+def test_a_division_by_zero_inside_the_compiled_cycle_leaves_the_callers_mode():
+    """A cycle whose virtual mass was zeroed in its workspace (validation refuses it; the
+    kernels divide under numpy's error model: inf and NaN, no exception) gives a finite torque
+    within the limits, and the caller's mode (IEEE) is back."""
     from odv.virtual import kernel as VK
 
     _, cyc, q0, qd0, F0 = _at_rest("E2")
     mode = fpmode.current_mode()
     cyc.reset(q0, F0)
     cyc.vim.P[VK.P_M] = 0.0
-    with pytest.raises(ZeroDivisionError):
-        cyc.step(q0, qd0, F0)
+    for _ in range(3):
+        tau = cyc.step(q0, qd0, F0)
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= cyc.robot.tau_max)
+    assert not np.all(np.isfinite(cyc.vim.S))  # the division did happen
     assert fpmode.current_mode() == mode
     _ieee_outside()
 

@@ -52,6 +52,7 @@ def cached(kind: str, inputs: Sequence[object],
     from odv.config import write_atomic
 
     arrays = tuple(np.asarray(a, dtype=float).ravel() for a in compute())
+    table = _merged(table)
     table[key] = [a.tolist() for a in arrays]
     for old in list(table)[:-_MAX]:  # a study of many filters: keep the newest
         del table[old]
@@ -70,13 +71,22 @@ def _load() -> dict[str, list[list[float]]]:
     return _table
 
 
-def _read(p: Path) -> dict[str, list[list[float]]]:
+def _merged(table: dict[str, list[list[float]]]) -> dict[str, list[list[float]]]:
+    """This process's designs with those other processes stored since it read the file (a
+    store rewrites the whole file: without them, theirs would be lost), as its copy now."""
+    global _table
+    _table = {**_read(path(), warn=False), **table}
+    return _table
+
+
+def _read(p: Path, warn: bool = True) -> dict[str, list[list[float]]]:
     try:
         data = p.read_bytes()
     except (FileNotFoundError, NotADirectoryError):  # none yet
         return {}
     except OSError as exc:
-        _warn(p, exc)
+        if warn:
+            _warn(p, exc)
         return {}
     try:
         doc = json.loads(data)  # bytes that are not UTF-8: a ValueError
@@ -88,7 +98,8 @@ def _read(p: Path) -> dict[str, list[list[float]]]:
         if doc["sha256"] != _digest(table):
             raise ValueError("the designs do not match their SHA-256")
     except (ValueError, KeyError, TypeError) as exc:
-        _warn(p, exc)
+        if warn:
+            _warn(p, exc)
         return {}
     return table
 
