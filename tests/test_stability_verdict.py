@@ -282,3 +282,24 @@ def test_co_contraction_stiffens_the_arm_and_keeps_its_damping_ratio():
     assert P1[K.OP_KW] == pytest.approx(4.0 * P0[K.OP_KW])
     with pytest.raises(ParameterError, match="co_contraction"):
         OperatorParams(co_contraction=0.0)
+
+
+@pytest.mark.parametrize("n, order, band_hz, fs", [(5000, 4, 8.0, 500.0), (4, 4, 8.0, 500.0),
+                                                  (300, 3, 40.0, 1000.0), (57, 1, 2.0, 250.0)])
+def test_zero_phase_highpass_is_scipys_bit_for_bit(n, order, band_hz, fs):
+    """The verdict's high-pass without scipy.signal: sosfiltfilt of butter's sections, the
+    same doubles, on one signal and on columns."""
+    import scipy.signal as sig
+
+    from odv.experiments.zero_phase import highpass
+
+    rng = np.random.default_rng(n)
+    x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 50.0 * np.sin(np.arange(n) / 3.0)[:, None]
+    sos = sig.butter(order, band_hz, btype="highpass", fs=fs, output="sos")
+    pad = min(n - 1, 3 * 2 * sos.shape[0] + 1)
+    assert np.array_equal(highpass(x, order, band_hz, fs, pad),
+                          sig.sosfiltfilt(sos, x, axis=0, padlen=pad))
+    assert np.array_equal(highpass(x[:, 1], order, band_hz, fs, pad),
+                          sig.sosfiltfilt(sos, x[:, 1], padlen=pad))
+    assert np.array_equal(highpass(x, order, band_hz, fs, 0),
+                          sig.sosfiltfilt(sos, x, axis=0, padlen=0))

@@ -185,12 +185,14 @@ def check_cache() -> list[Path]:
 
 def warm_up(progress: Callable[[str, float], None] | None = None) -> float:
     """Compile (or load from the cache) every kernel of a simulated run on the SCARA and on
-    a 7-joint arm: the control cycle and its stages, the closed loop, the ideal object.
+    a 7-joint arm: the control cycle and its stages, the closed loop, the ideal object, the
+    stability verdict's filter.
     Returns the wall time (s)."""
     import numpy as np
 
     from odv.experiments.runner import make_cycle, run_scenario, simulate_ideal
     from odv.experiments.scenario import load_scenario
+    from odv.experiments.stability import verdict
 
     t0 = time.perf_counter()
     steps = [("SCARA run", "E2"), ("7-joint arm run", "panda_mass")]
@@ -198,7 +200,7 @@ def warm_up(progress: Callable[[str, float], None] | None = None) -> float:
         if progress:
             progress(label, i / len(steps))
         sc = load_scenario(name, ["run.duration=0.01"])
-        run_scenario(sc)
+        verdict(run_scenario(sc))  # its high-pass filter (odv.experiments.zero_phase)
         simulate_ideal(sc, 0.01)
         cyc = make_cycle(sc)
         q = cyc.robot.model.key("home").qpos[cyc.robot.qadr].copy()

@@ -181,13 +181,15 @@ def criterion_text(c: StabilityCriterion = DEFAULT_CRITERION) -> str:
 
 
 def _highpass(x: np.ndarray, fs: float, band_hz: float) -> np.ndarray:
-    from scipy.signal import butter, sosfiltfilt
+    """scipy.signal's zero-phase 4th-order Butterworth high-pass (sosfiltfilt), bit for bit,
+    without importing scipy.signal (odv.experiments.zero_phase)."""
+    from odv.experiments.zero_phase import butter_highpass, highpass
 
     if band_hz >= 0.45 * fs:
         return np.zeros_like(x)
-    sos = butter(4, band_hz, btype="highpass", fs=fs, output="sos")
+    sos, _ = butter_highpass(4, band_hz, fs)
     pad = min(x.shape[0] - 1, 3 * 2 * sos.shape[0] + 1)
-    return sosfiltfilt(sos, x, axis=0, padlen=max(pad, 0))
+    return highpass(x, 4, band_hz, fs, max(pad, 0))
 
 
 def _tau_limit(result: RunResult) -> np.ndarray:
