@@ -53,7 +53,7 @@ def run_point(name: str, q_hz: float, case: str, sets: tuple[str, ...], fidelity
     sc = load_scenario(name, ov)
     res = run_scenario(sc)
     v = verdict(res)
-    m = compute_metrics(res, simulate_ideal(sc))
+    m = compute_metrics(res, simulate_ideal(sc), v)
     est = m["estimate_norm"]
     return {"q_hz": q_hz, "case": case, "fidelity_case": fidelity,
             "stable": bool(v.stable) and not res.diverged,

@@ -217,8 +217,9 @@ def _fidelity_case(name: str, sets: tuple[str, ...]) -> dict[str, Any]:
     sc = load_scenario(name, list(sets))
     ideal = simulate_ideal(sc)
     res = run_scenario(sc)
-    m = compute_metrics(res, ideal)
-    return {"scenario": name, "passivity": bool(sets), "stable": verdict(res).stable,
+    v = verdict(res)
+    m = compute_metrics(res, ideal, v)
+    return {"scenario": name, "passivity": bool(sets), "stable": v.stable,
             "hand_path_nrms": m["fidelity"]["hand_path_nrms"],
             "heading_nrms": m["fidelity"]["heading_nrms"],
             "po_detection_s": res.passivity_detection_time}
@@ -511,8 +512,9 @@ def _fidelity_variant(label: str, sets: tuple[str, ...], duration: float) -> dic
 
     sc = load_scenario("E1", [*sets, f"run.duration={duration}"])
     res = run_scenario(sc)
-    m = compute_metrics(res, simulate_ideal(sc))
-    return {"variant": label, "sets": list(sets), "stable": verdict(res).stable,
+    v = verdict(res)
+    m = compute_metrics(res, simulate_ideal(sc), v)
+    return {"variant": label, "sets": list(sets), "stable": v.stable,
             "hand_path_nrms": m["fidelity"]["hand_path_nrms"],
             "hand_path_rms_mm": 1e3 * m["fidelity"]["hand_path_rms_m"],
             "tracking_rms_mm": 1e3 * m["tracking"]["position_rms_m"],

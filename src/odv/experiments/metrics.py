@@ -29,7 +29,7 @@ import numpy as np
 
 from odv.estimation.filters import BiquadBank, discretise, q_filter_coeffs
 from odv.experiments.runner import IdealResult, RunResult
-from odv.experiments.stability import verdict
+from odv.experiments.stability import Verdict, verdict
 
 COMPONENTS = ("fy", "fz", "nx")  #: the planar SCARA's rendered components (eq. 27)
 _AXIS = {"fx": 0, "fy": 1, "fz": 2, "nx": 3, "ny": 4, "nz": 5}
@@ -91,7 +91,11 @@ def _vector_nrms(result: RunResult, filtered: dict[str, np.ndarray]) -> dict:
     return out
 
 
-def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict:
+def compute_metrics(result: RunResult, ideal: IdealResult | None = None,
+                    stability: Verdict | None = None) -> dict:
+    """The figures of merit (module doc); ``ideal``: the same operator on the ideal object
+    (the fidelity figures); ``stability``: the run's verdict, when the caller has it (else
+    computed here)."""
     log = result.log
     out: dict = {"scenario": result.scenario.name, "estimator": result.scenario.observer.method}
     est = {}
@@ -149,7 +153,7 @@ def compute_metrics(result: RunResult, ideal: IdealResult | None = None) -> dict
         "mujoco_warnings": int(sum(result.warnings.values())),
         "controller_counters": result.controller_counters,
         "vim_singular_steps": result.vim_singular_steps,
-        "verdict": verdict(result).to_dict(),
+        "verdict": (verdict(result) if stability is None else stability).to_dict(),
     }
     if result.scenario.passivity.enabled:
         out["passivity"] = {

@@ -23,6 +23,7 @@ from odv.experiments.runner import IdealResult, RunResult
 from odv.outdir import PROVENANCE, provenance
 
 if TYPE_CHECKING:
+    from odv.experiments.stability import Verdict
     from odv.forked import ForkedCall
 
 #: exit status of ``odv simulate`` for each outcome of a run
@@ -91,17 +92,19 @@ def write_run(
     started: float | None = None,
     video: bool = False,
     child: ForkedCall | None = None,
+    stability: Verdict | None = None,
 ) -> dict:
     """Write ``log.csv``, ``metrics.json`` (with the ``outcome``), the scenario's figures
     (:func:`write_figures`; ``video``: also ``video.mp4`` from MuJoCo's renderer,
     odv.experiments.video), ``scenario.toml``, and last ``provenance.json`` (``started``:
     when the run began, time.time()); returns the metrics. ``child``: the figures are drawn
-    there (odv.forked) while this process writes the rest."""
+    there (odv.forked) while this process writes the rest. ``stability``: the run's verdict,
+    when the caller has it (odv.experiments.metrics.compute_metrics)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if figures and child is not None:
         child.submit(write_figures, out, result, ideal, animation)
-    metrics = compute_metrics(result, ideal)
+    metrics = compute_metrics(result, ideal, stability)
     metrics["outcome"] = outcome(result, metrics)
     write_atomic(out / "scenario.toml", scenario_toml(result.scenario))
     write_atomic(out / "log.csv", result.log.to_csv())

@@ -119,8 +119,8 @@ def comparison_row(name: str, overrides: list[str], mass: float,
         from odv.experiments.video import write_video
 
         write_video(res, clip[0], max_seconds=clip[1])
-    m = compute_metrics(res, simulate_ideal(sc))
     v = verdict(res)
+    m = compute_metrics(res, simulate_ideal(sc), v)
     est, fid = m["estimate_norm"], m["fidelity"]
     tau = res.log.joints("tau")
     peak = float((abs(tau).max(axis=0) / _tau_limits(res)).max()) if res.log.n \

@@ -71,8 +71,8 @@ def _case(label: str, name: str, method: str, overrides: list[str], duration: fl
 
         write_video(res, clip[0], max_seconds=clip[1])
     ideal, ideal_vim = _ideal(sc)
-    m = write_run(out / label, res, ideal, figures=False)
     v = verdict(res)
+    m = write_run(out / label, res, ideal, figures=False, stability=v)
     run, ide = hand_traces(res, ideal, _TRACE_EVERY)
     trace = {"run": run, "ideal": ide}
     fid, est = m.get("fidelity", {}), m["estimate_norm"]

@@ -452,13 +452,33 @@ def run_scenario(
     return run.finish(code)
 
 
+#: the last ideal-object runs of this process: (scenario, duration, result); a run's metrics,
+#: its stability verdict and its figures each need the one of its scenario
+_IDEAL_RUNS: list[tuple[Scenario, float | None, IdealResult]] = []
+_IDEAL_KEEP = 2
+
+
 def simulate_ideal(scenario: Scenario, duration: float | None = None) -> IdealResult:
     """The same operator handling the ideal virtual object (true wrench, no robot, no sensor).
 
     Starts from the same pose as the closed-loop run; the hand model is integrated at the
     physics rate together with the virtual model (odv.sim.loop.ideal_loop, compiled), so the
-    operator reacts to the ideal object.
+    operator reacts to the ideal object. The run is deterministic: asked again for the same
+    scenario (the same object: a scenario is immutable) and duration, the result of the last
+    two calls is returned again, its arrays read-only.
     """
+    for sc, d, res in _IDEAL_RUNS:
+        if sc is scenario and d == duration:
+            return res
+    res = _simulate_ideal(scenario, duration)
+    for a in (res.t, res.p_OH, res.q_OH, res.phi):
+        a.setflags(write=False)
+    _IDEAL_RUNS.insert(0, (scenario, duration, res))
+    del _IDEAL_RUNS[_IDEAL_KEEP:]
+    return res
+
+
+def _simulate_ideal(scenario: Scenario, duration: float | None) -> IdealResult:
     from odv.virtual.model import VirtualModel
 
     rp, obj = scenario.run, scenario.object

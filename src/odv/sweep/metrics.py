@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from odv.experiments.runner import RunResult
-from odv.experiments.stability import verdict
+from odv.experiments.stability import Verdict, verdict
 
 #: name -> (type, unit): "float", "int", "str" or "floats" (a list, one per joint)
 METRICS: dict[str, tuple[str, str]] = {
@@ -60,10 +60,10 @@ OUTCOME_COLUMNS: dict[str, tuple[str, str]] = {
 OUTCOMES = ("stable", "unstable", "failed")
 
 
-def outcome(result: RunResult) -> dict[str, Any]:
+def outcome(result: RunResult, v: Verdict | None = None) -> dict[str, Any]:
     """A run's outcome columns from odv's stability verdict (bounded and not oscillating,
-    :func:`odv.experiments.stability.verdict`)."""
-    v = verdict(result)
+    :func:`odv.experiments.stability.verdict`; ``v``: that verdict, when the caller has it)."""
+    v = verdict(result) if v is None else v
     nan = float("nan")
     return {"outcome": "stable" if v.stable else "unstable", "reason": v.reason,
             "divergence_time_s": float(result.divergence_time) if result.diverged and

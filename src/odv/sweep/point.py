@@ -36,6 +36,7 @@ def run_point(job: Job) -> dict[str, Any]:
     from odv.experiments.metrics import compute_metrics
     from odv.experiments.runner import run_scenario, simulate_ideal
     from odv.experiments.scenario import load_scenario
+    from odv.experiments.stability import verdict
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"point_id": job.point_id, "point_index": job.point_index,
@@ -46,12 +47,13 @@ def run_point(job: Job) -> dict[str, Any]:
         scenario = load_scenario(job.scenario, list(job.overrides))
         result = run_scenario(scenario)
         ideal = simulate_ideal(scenario) if job.ideal else None
-        metrics = compute_metrics(result, ideal)
+        v = verdict(result)
+        metrics = compute_metrics(result, ideal, v)
     except Exception as exc:  # a point's failure is a result of the sweep, not a crash
         row.update(outcome="failed", error=f"{type(exc).__name__}: {exc}",
                    **{m: None for m in job.metrics})
     else:
-        row.update(outcome(result))
+        row.update(outcome(result, v))
         for m in job.metrics:
             row[m] = _typed(pick(metrics, m), METRICS[m][0])
     row["elapsed_s"] = time.perf_counter() - t0
