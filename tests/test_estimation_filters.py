@@ -106,6 +106,23 @@ def test_bank_run_equals_scipy_lfilter_from_the_steady_state():
     assert BiquadBank([cq[0]], [cq[1]]).run(np.zeros((0, 1))).shape == (0, 1)
 
 
+def test_bank_run_is_its_steps_bit_for_bit():
+    """run() (compiled) gives exactly what reset() and step() on each row give, and leaves
+    the bank in the same state; a series of one column per sample drives every section."""
+    wn, zeta, dt = PAPER
+    cq, cs = discretise(q_filter(wn, zeta), dt), discretise(sq_filter(wn, zeta), dt)
+    u = np.random.default_rng(3).normal(size=(500, 2)) * [10.0, 1e-3]
+    a, b = (BiquadBank([cq[0], cs[0]], [cq[1], cs[1]]) for _ in range(2))
+    y = a.run(u)
+    b.reset(u[0])
+    ref = np.array([b.step(row).copy() for row in u])
+    assert np.array_equal(y, ref)
+    assert np.array_equal(a.state(), b.state())
+    assert np.array_equal(a.step(u[0]), b.step(u[0]))
+    one = BiquadBank([cq[0], cs[0]], [cq[1], cs[1]])
+    assert np.array_equal(one.run(u[:, 0]), a.run(np.column_stack([u[:, 0], u[:, 0]])))
+
+
 def test_bank_reset_to_steady_state_stays_put():
     wn, zeta, dt = PAPER
     cq, cs = discretise(q_filter(wn, zeta), dt), discretise(sq_filter(wn, zeta), dt)

@@ -360,12 +360,16 @@ class BiquadBank:
     def run(self, u: ArrayLike) -> Array:
         """The outputs (T, N) for the inputs ``u`` (T, N), from the steady state of ``u[0]``
         (as the observer starts): :meth:`reset` then :meth:`step` on each row."""
+        from odv.estimation.kernel import biquad_run  # numba: imported on first use
+
         u = np.asarray(u, dtype=float)
         y = np.empty((u.shape[0], self.n))
         if u.shape[0]:
             self.reset(u[0])
-            for k in range(u.shape[0]):
-                self.step(u[k], y[k])
+            rows = np.broadcast_to(u[:, None] if u.ndim == 1 else u, y.shape)  # as step's
+            biquad_run(self._b0, self._b1, self._b2, self._a1, self._a2, self._s1, self._s2,
+                       np.ascontiguousarray(rows), y)
+            self._y[:] = y[-1]
         return y
 
     def state(self) -> Array:

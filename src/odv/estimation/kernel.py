@@ -176,3 +176,17 @@ def observer_cold_reset(P, S, A, ao):
     for i in range(S_R_OB):
         S[i] = 0.0
     _mm(A, ao, P, P_R_EB, S, S_R_OB)
+
+
+@njit(cache=True)
+def biquad_run(b0, b1, b2, a1, a2, s1, s2, u, y):
+    """odv.estimation.filters.BiquadBank.run's steps compiled: the sections (b0 .. a2: (N,))
+    from the states s1, s2 (N,: updated), one transposed direct form II step per row of u
+    (T, N) into y (T, N), with the operations of BiquadBank.step in the same order."""
+    n = b0.shape[0]
+    for k in range(u.shape[0]):
+        for i in range(n):
+            yi = b0[i] * u[k, i] + s1[i]
+            s1[i] = b1[i] * u[k, i] - a1[i] * yi + s2[i]
+            s2[i] = b2[i] * u[k, i] - a2[i] * yi
+            y[k, i] = yi
