@@ -2,7 +2,9 @@
 
 ``odv simulate`` draws its figures in a child: forked before the runs, the child imports
 matplotlib (0.3-0.5 s) while the parent loads its kernels and runs; it then gets the runs'
-results and draws while the parent computes the metrics and writes ``log.csv``::
+results (written to the pipe by a thread of the parent: the parent goes on while the child
+may still be importing) and draws while the parent computes the metrics and writes
+``log.csv``::
 
     with ForkedCall(prepare=figures.prepare) as child:   # forked, importing matplotlib
         result = run(...)
@@ -28,6 +30,7 @@ import signal
 import threading
 import traceback
 from collections.abc import Callable
+from multiprocessing.reduction import ForkingPickler
 from typing import Any
 
 from odv.errors import ParameterError
@@ -43,6 +46,7 @@ class ForkedCall:
     def __init__(self, prepare: Callable[[], object] | None = None) -> None:
         self._call: tuple | None = None
         self._proc: Any = None
+        self._sender: threading.Thread | None = None
         self._done = False
         if ("fork" not in mp.get_all_start_methods() or mp.current_process().daemon
                 or threading.active_count() > 1):
@@ -66,10 +70,17 @@ class ForkedCall:
             raise RuntimeError("ForkedCall runs one call")
         self._call = (fn, args, kwargs)
         if self._proc is not None:
-            try:
-                self._conn.send(self._call)
-            except (BrokenPipeError, ConnectionResetError):
-                pass  # the child is gone: result() says how it ended
+            data = ForkingPickler.dumps(self._call)  # one that does not pickle fails here
+            # written by a thread: the child reads it when its prepare() has ended, and the
+            # megabytes of a run's log would hold this process until then
+            self._sender = threading.Thread(target=self._send, args=(data,), daemon=True)
+            self._sender.start()
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self._conn.send_bytes(data)
+        except (OSError, ValueError):  # the child is gone: result() reports it
+            pass
 
     def result(self) -> object:
         """Wait for the call; its return value, or its exception raised here (module doc)."""
@@ -84,12 +95,14 @@ class ForkedCall:
             status, value, where = self._conn.recv()
         except EOFError:
             self._proc.join()
+            self._join_sender()
             raise ChildProcessError(f"{name} ended without a result in its child process "
                                     f"({_exit_status(self._proc.exitcode)})") from None
         except Exception as exc:  # noqa: BLE001 - a reply that does not unpickle
             status, value, where = "error", exc, "reading its reply"
         self._done = True
         self._proc.join()
+        self._join_sender()
         if status == "ok":
             return value
         if isinstance(value, OSError | ParameterError):
@@ -104,7 +117,13 @@ class ForkedCall:
         if not self._done and self._proc.is_alive():
             self._proc.terminate()
         self._proc.join()
+        self._join_sender()  # its write fails once the child is gone
         self._conn.close()
+
+    def _join_sender(self) -> None:
+        if self._sender is not None:
+            self._sender.join()
+            self._sender = None
 
     def __enter__(self) -> ForkedCall:
         return self
