@@ -4,7 +4,6 @@ caller); matplotlib is imported only here, lazily."""
 
 from __future__ import annotations
 
-import io
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -49,11 +48,44 @@ def _figure(figsize: tuple[float, float], **margins: float) -> Any:
     return fig
 
 
-def _png(fig: Any) -> bytes:
-    buf = io.BytesIO()
-    # zlib level 1: 4x faster to encode than the default level 6, files about 1.3x larger
-    fig.savefig(buf, format="png", dpi=110, pil_kwargs={"compress_level": 1})
-    return buf.getvalue()
+def _png(fig: Any, dpi: float = 110.0) -> bytes:
+    """The figure drawn on matplotlib's Agg canvas at ``dpi``, as a PNG: the pixels
+    ``savefig`` writes (the same RGBA rows, pixels per metre and Software text), compressed
+    by zlib at level 1 without PNG's row filters: half the time of savefig's encoding through
+    Pillow (at the same level, with filters), for files 1-15 % larger on these figures."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    fig.dpi = dpi
+    canvas.draw()
+    return png_bytes(np.asarray(canvas.buffer_rgba()), dpi)
+
+
+def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
+    """An 8-bit RGBA image (h x w x 4) as a PNG file with ``dpi`` and matplotlib's Software
+    text, as savefig writes them."""
+    import struct
+    import zlib
+
+    import matplotlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    h, w = rgba.shape[:2]
+    rows = np.empty((h, 1 + 4 * w), dtype=np.uint8)
+    rows[:, 0] = 0  # filter type None on every row
+    rows[:, 1:] = rgba.reshape(h, 4 * w)
+    ppm = int(dpi / 0.0254 + 0.5)  # as Pillow rounds it
+    software = (f"Software\0Matplotlib version{matplotlib.__version__}, "
+                "https://matplotlib.org/").encode("latin-1")
+    return b"".join([b"\x89PNG\r\n\x1a\n",
+                     chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)),
+                     chunk(b"tEXt", software),
+                     chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+                     chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
+                     chunk(b"IEND", b"")])
 
 
 def _label(result: RunResult) -> str:
