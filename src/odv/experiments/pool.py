@@ -1,7 +1,7 @@
 """Independent runs on every core: one pool of worker processes for a whole command.
 
 A spawned worker costs about a second of CPU before its first run (it imports odv and loads
-numba's compiled kernels from the cache), so ``odv reproduce`` starts one pool for all its
+its compiled kernels from the cache), so ``odv reproduce`` starts one pool for all its
 stages (:func:`workers`) and every :func:`pool_map` and :func:`submit` inside it uses that
 pool; outside, each :func:`pool_map` starts and ends a pool of its own. The pool's queue is
 first in, first out: what is submitted first runs first, so a command submits its longest
