@@ -13,8 +13,9 @@
 7. ``report.md``: every figure, and each claim of the paper beside odv's result.
 
 Every run is made on one pool of worker processes for the whole command
-(odv.experiments.pool): the sweeps first, then all other runs queued at once, the longest
-first, while this process draws the figures of the results it has. The clips of the 3-D
+(odv.experiments.pool), queued at once at the start: the identification (the longest run),
+the sweeps' points, then all other runs, the longest first, while this process makes the
+1-DOF analysis and draws the figures of the results it has. The clips of the 3-D
 scenarios come from the runs of the report's table.
 """
 
@@ -87,11 +88,20 @@ STUDIES: dict[str, dict[str, list]] = {
 QUICK_SET = ["run.duration=1.5"]
 
 
+Study = Callable[[], tuple[list[dict], Callable[[], list]]]
+
+
 def run_study(name: str, out: Path, quick: bool) -> tuple[list[dict], Callable[[], list]]:
     """A sweep spec shipped with odv, run afresh into ``out/sweeps/NAME`` on the worker pool
     (odv.experiments.pool; none: in this process): its rows, and the function that draws
     its maps (returning their paths). ``quick``: fewer values, shorter runs."""
-    from odv.sweep import load_spec, read_points, run_sweep
+    return start_study(name, out, quick)()
+
+
+def start_study(name: str, out: Path, quick: bool) -> Study:
+    """:func:`run_study` with its points queued on the worker pool now; the function
+    returned waits for them and returns what run_study does."""
+    from odv.sweep import load_spec, read_points, start_sweep
     from odv.sweep.plot import MapRequest, write_maps
 
     spec = load_spec(name)
@@ -99,9 +109,14 @@ def run_study(name: str, out: Path, quick: bool) -> tuple[list[dict], Callable[[
         spec = spec.restricted(STUDIES[name], QUICK_SET)
     where = out / "sweeps" / spec.name
     shutil.rmtree(where, ignore_errors=True)  # the report is made of this code's runs
-    run_sweep(spec, where, pool=current(), serial=True)
-    request = MapRequest.from_args(spec, None, None, None, [], None)
-    return read_points(where).to_pylist(), lambda: write_maps(where, spec, request)
+    finish = start_sweep(spec, where, current())
+
+    def rows() -> tuple[list[dict], Callable[[], list]]:
+        finish()
+        request = MapRequest.from_args(spec, None, None, None, [], None)
+        return read_points(where).to_pylist(), lambda: write_maps(where, spec, request)
+
+    return rows
 
 
 def _verdict_row(r: dict) -> dict:
@@ -114,23 +129,25 @@ def _verdict_row(r: dict) -> dict:
             "reason": r["reason"] or r["error"]}
 
 
-def easy_instability_study(out: Path, quick: bool) -> tuple[list[dict], Callable]:
+def easy_instability_study(out: Path, quick: bool, started: Study | None = None
+                           ) -> tuple[list[dict], Callable]:
     """E1 conditions: stable or not, for each estimator, sensor delay and virtual mass (the
-    sweep spec ``delay_mass``)."""
-    rows, maps = run_study("delay_mass", out, quick)
+    sweep spec ``delay_mass``; ``started``: its :func:`start_study`)."""
+    rows, maps = (started or start_study("delay_mass", out, quick))()
     m = load_scenario("E1").observer.mass
     return [{"virtual_mass_kg": r["virtual_object.mass"],
              "mass_ratio": r["virtual_object.mass"] / m,
              "delay_samples": r["sensor.delay_samples"], **_verdict_row(r)} for r in rows], maps
 
 
-def e1_conditions_study(out: Path, quick: bool) -> tuple[list[dict], Callable]:
+def e1_conditions_study(out: Path, quick: bool, started: Study | None = None
+                        ) -> tuple[list[dict], Callable]:
     """E1 as in Table III (m_d = 15 kg): does the easy estimate go unstable for another Q
     bandwidth or controller bandwidth, at a given sensor delay? (the sweep spec
-    ``e1_easy_vs_dob``)"""
+    ``e1_easy_vs_dob``; ``started``: its :func:`start_study`)"""
     from odv.sweep import load_spec
 
-    rows, maps = run_study("e1_easy_vs_dob", out, quick)
+    rows, maps = (started or start_study("e1_easy_vs_dob", out, quick))()
     delay = load_spec("e1_easy_vs_dob").base.sensor.delay_samples
     return [{"q_hz": round(r["observer.q_omega_n"] / (2 * np.pi), 9),
              "bandwidth_hz": r["controller.bandwidth_hz"], "delay_samples": delay,
@@ -187,9 +204,10 @@ def submit_features(duration: float, delays) -> Pending:
     return submit(_features_case, [(f, d, duration) for d in delays for f in FEATURES])
 
 
-def _main_run(name: str, sensor: str, method: str, duration: float | None, ideal,
+def _main_run(name: str, sensor: str, method: str, duration: float | None,
               out: Path) -> tuple[str, dict]:
     label = f"{name}_{method}_{sensor}"
+    ideal = simulate_ideal(load_scenario(name), duration)
     sc = load_scenario(name, [*SENSORS[sensor], f"observer.method=\"{method}\""])
     if duration is not None:
         sc = _short(sc, duration)
@@ -274,15 +292,17 @@ def _progress_until(done: int, every_s: float = 10.0) -> None:
 
 
 def _stages(out: Path, quick: bool) -> Path:
-    """The sweeps first, then every other run queued at once on the workers (the longest
-    first); this process takes the results in the report's order, drawing the figures
-    while the workers go on."""
+    """Every run queued at once on the workers (the identification, the sweeps' points,
+    then the rest, the longest first); this process makes the 1-DOF analysis meanwhile and
+    takes the results in the report's order, drawing the figures while the workers go on."""
     from odv.analysis import write_one_dof_results
     from odv.experiments import e1_study
     from odv.experiments.pool import cores, progress
 
     t0 = time.perf_counter()
-    _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map)")  # while the workers start
+    ident = submit(identification_case, [(3.0 if quick else 6.0,)])  # the longest run first
+    studies = {n: start_study(n, out, quick) for n in ("delay_mass", "e1_easy_vs_dob")}
+    _say("[1/7] 1-DOF analysis (Figs. 7, 8, stability map), while the workers run")
     inertia = e1_study.inertia_ratios()  # E1 on the map: translation, the coupled direction
     write_one_dof_results(out / "one_dof", points=(
         ("E1, translation (m_d/m = 13)", 15.0 / 1.12, 1, "^"),
@@ -292,19 +312,10 @@ def _stages(out: Path, quick: bool) -> Path:
          1 / inertia["largest_with_hand"], 1, "D")))
     one_dof = json.loads((out / "one_dof" / "one_dof.json").read_text())
 
-    _say(f"[2/7] the E1 studies as sweeps, over delay and virtual mass and over the Q and "
-         f"controller bandwidths ({cores()} worker processes)")
-    easy_rows, easy_maps = easy_instability_study(out, quick)
-    cond_rows, cond_maps = e1_conditions_study(out, quick)
-    write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
-                                                         "filter_and_gains": cond_rows}))
-
     videos = _videos()
-    ident = submit(identification_case, [(3.0 if quick else 6.0,)])
     duration = 3.0 if quick else None
-    ideal = {name: simulate_ideal(load_scenario(name), duration) for name in ("E1", "E2")}
-    main = submit(_main_run, [(name, sensor, method, duration, ideal[name], out)
-                              for name in ideal for sensor in SENSORS for method in ESTIMATORS])
+    main = submit(_main_run, [(name, sensor, method, duration, out) for name in ("E1", "E2")
+                              for sensor in SENSORS for method in ESTIMATORS])
     queued = [progress()[1]]  # the runs queued up to the end of each stage
     arms_3d = report_3d.start(out, quick, (2.0 if quick else 6.0) if videos else None)
     queued.append(progress()[1])
@@ -312,7 +323,15 @@ def _stages(out: Path, quick: bool) -> Path:
     queued.append(progress()[1])
     e1 = e1_study.start(quick)
     queued.append(progress()[1])
-    _say(f"      {queued[-1]} runs queued on the workers, the longest first")
+    _say(f"      {queued[-1]} runs queued on the workers ({cores()} processes) behind the "
+         "E1 studies' sweeps")
+
+    _say("[2/7] the E1 studies as sweeps, over delay and virtual mass and over the Q and "
+         "controller bandwidths")
+    easy_rows, easy_maps = easy_instability_study(out, quick, studies["delay_mass"])
+    cond_rows, cond_maps = e1_conditions_study(out, quick, studies["e1_easy_vs_dob"])
+    write_atomic(out / "easy_instability.json", to_json({"mass_and_delay": easy_rows,
+                                                         "filter_and_gains": cond_rows}))
     maps = easy_maps() + cond_maps()  # while the workers run
 
     _say("[3/7] E1 and E2: DOB and easy estimate, ideal and realistic sensor"

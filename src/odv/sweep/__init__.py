@@ -9,8 +9,9 @@ parameters. ``odv sweep`` is the command; docs/sweeps.md the guide.
 Dask and pyarrow are an optional extra: ``pip install 'odv[sweep]'``.
 """
 
-from odv.sweep.engine import Summary, run_sweep
+from odv.sweep.engine import Summary, run_sweep, start_sweep
 from odv.sweep.spec import SweepSpec, builtin_specs, load_spec
 from odv.sweep.store import read_points
 
-__all__ = ["SweepSpec", "Summary", "builtin_specs", "load_spec", "read_points", "run_sweep"]
+__all__ = ["SweepSpec", "Summary", "builtin_specs", "load_spec", "read_points", "run_sweep",
+           "start_sweep"]

@@ -112,6 +112,36 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
     return summary
 
 
+def start_sweep(spec: SweepSpec, out: str | Path, pool: Any) -> Callable[[], Summary]:
+    """:func:`run_sweep` on a multiprocessing ``pool`` without waiting for it: the points
+    ``out`` does not hold yet are queued on the pool now (behind what it holds already: its
+    queue is first in, first out); the function returned takes their rows, appends them to
+    the dataset and returns the summary. Without a pool that function runs the sweep, in
+    this process. Nothing may write to ``out`` in between."""
+    if pool is None:
+        return lambda: run_sweep(spec, out, serial=True)
+    require_pyarrow()
+    store = Store.open(out, spec)
+    done = store.done_ids()
+    todo = [job(spec, p) for p in spec.points() if p.id not in done]
+    queued = _Queued(todo, [pool.apply_async(run_point, (j,)) for j in todo])
+    return lambda: run_sweep(spec, out, pool=queued)
+
+
+class _Queued:
+    """Points queued on a pool ahead (:func:`start_sweep`), handed to :func:`run_sweep` as
+    the pool's ``imap_unordered`` would hand them (in the order they were queued)."""
+
+    def __init__(self, jobs: list[Job], results: list[Any]) -> None:
+        self.jobs, self.results = jobs, results
+
+    def imap_unordered(self, fn: Callable[[Job], dict[str, Any]], jobs: list[Job]
+                       ) -> Iterator[dict[str, Any]]:
+        if fn is not run_point or list(jobs) != self.jobs:
+            raise RuntimeError("the sweep's points changed since they were queued")
+        return (r.get() for r in self.results)
+
+
 def _distributed(client, spec: SweepSpec, todo: list[Job],
                  finished: Callable[..., None]) -> None:
     """Submit the points as a moving window (a few per worker ahead), so that the scheduler
