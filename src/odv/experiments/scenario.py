@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from dataclasses import dataclass, field
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -253,11 +254,9 @@ class Scenario:
 
     def _check_robot(self) -> None:
         """The robot's file loads, and q0 has one entry per joint, inside its range."""
-        from odv.robot.model import RobotModel
-
         rb = self.robot
         try:
-            robot = RobotModel(rb.model, rb.joints, rb.site)
+            robot = robot_summary(rb)
         except ParameterError as err:
             raise err.within("robot") from None
         try:
@@ -283,6 +282,44 @@ class Scenario:
     def replace(self, **sections: Any) -> Scenario:
         """A copy with whole sections replaced (``scenario.replace(observer=...)``)."""
         return dataclasses.replace(self, **sections)
+
+
+@dataclass(frozen=True)
+class RobotSummary:
+    """What a scenario's checks and a run's verdict read of its robot model."""
+
+    n: int
+    joint_names: tuple[str, ...]
+    q_min: np.ndarray
+    q_max: np.ndarray
+    tau_max: np.ndarray
+
+
+def robot_summary(robot: RobotParams) -> RobotSummary:
+    """The robot's joints, their ranges and torque limits, from its model: loaded once per
+    process for a model file as it is on disk (its modification time and size: a study
+    checks and judges hundreds of runs of one robot, and each load compiles the MJCF)."""
+    from odv.robot.model import model_path
+
+    try:
+        st = Path(model_path(robot.model)).stat()
+        stamp: tuple = (st.st_mtime_ns, st.st_size)
+    except (OSError, ParameterError):
+        stamp = ()  # not a file: RobotModel reports it
+    return _robot_summary(robot.model, robot.joints, robot.site, stamp)
+
+
+@lru_cache(maxsize=32)
+def _robot_summary(model: str, joints: tuple[str, ...] | None, site: str, stamp: tuple
+                   ) -> RobotSummary:
+    from odv.robot.model import RobotModel
+
+    r = RobotModel(model, joints, site)
+    out = RobotSummary(r.n, tuple(r.joint_names), np.array(r.q_min, dtype=float),
+                       np.array(r.q_max, dtype=float), np.array(r.tau_max, dtype=float))
+    for a in (out.q_min, out.q_max, out.tau_max):
+        a.setflags(write=False)
+    return out
 
 
 def builtin_scenarios() -> list[str]:

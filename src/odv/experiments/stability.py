@@ -193,10 +193,9 @@ def _highpass(x: np.ndarray, fs: float, band_hz: float) -> np.ndarray:
 
 
 def _tau_limit(result: RunResult) -> np.ndarray:
-    from odv.robot.model import RobotModel
+    from odv.experiments.scenario import robot_summary
 
-    rb = result.scenario.robot
-    return np.asarray(RobotModel(rb.model, rb.joints, rb.site).tau_max, dtype=float)
+    return robot_summary(result.scenario.robot).tau_max
 
 
 def verdict(
