@@ -88,6 +88,13 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
                      chunk(b"IEND", b"")])
 
 
+def _truth(result: RunResult, truths: dict | None, component: str) -> np.ndarray:
+    """The component's filtered truth, from ``truths`` when there."""
+    if truths is not None and component in truths:
+        return truths[component]
+    return filtered_truth(result, component)
+
+
 def _label(result: RunResult) -> str:
     sc = result.scenario
     s = sc.sensor
@@ -100,15 +107,16 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
-def fig12_png(result: RunResult) -> bytes:
+def fig12_png(result: RunResult, truths: dict | None = None) -> bytes:
     """Fig. 12 (E1), along Z_B: the sensor alone (-f_bar_Bm), the estimate f_hat_Ba, the
     true f_Ba and the true f_Ba through the observer's Q filter (what an exact observer would
     output); below, the errors against that filtered truth, with their RMS; at the bottom the
-    inertial force m z_ddot_B that the DOB adds to the sensor."""
+    inertial force m z_ddot_B that the DOB adds to the sensor. ``truths``: the run's
+    filtered_truths, when the caller has them."""
     log = result.log
     t = log["t"]
     m = result.scenario.observer.mass
-    q_true = filtered_truth(result, "fz")
+    q_true = _truth(result, truths, "fz")
     sensor, hat = -log["F_Bm_bar_B_fz"], log["F_Ba_B_hat_fz"]
     fig = _figure((8, 8.5), left=0.1, right=0.97, top=0.955, bottom=0.06, hspace=0.12)
     a1, a2, a3 = fig.subplots(3, 1, sharex=True, height_ratios=[2.2, 1.4, 1.2])
@@ -210,17 +218,18 @@ def is_planar(result: RunResult) -> bool:
     return set(result.rendered) <= set(COMPONENTS)
 
 
-def estimate_3d_png(result: RunResult) -> bytes:
+def estimate_3d_png(result: RunResult, truths: dict | None = None) -> bytes:
     """The estimate at B in B in all six components (a 6- or 7-joint arm in 3-D): the true
     wrench (pale), the true wrench through the observer's Q filter (black: what an exact
     observer would output) and the estimate (blue, beneath), with the RMS of the estimate
-    minus the filtered truth."""
+    minus the filtered truth (``truths``: the run's filtered_truths, when the caller has
+    them)."""
     log = result.log
     t = log["t"]
     fig = _figure((12, 6))
     axes = fig.subplots(2, 3, sharex=True)
     for ax, c in zip(axes.ravel(), ("fx", "fy", "fz", "nx", "ny", "nz"), strict=True):
-        q_true, hat = filtered_truth(result, c), log[f"F_Ba_B_hat_{c}"]
+        q_true, hat = _truth(result, truths, c), log[f"F_Ba_B_hat_{c}"]
         ax.plot(t, hat, color="tab:blue", lw=0.6, alpha=0.7, label="estimate")
         ax.plot(t, log[f"F_Ba_B_true_{c}"], color="0.6", lw=3, alpha=0.6, label="true")
         ax.plot(t, q_true, color="k", lw=1.2, label="true through Q")

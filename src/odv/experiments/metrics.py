@@ -92,14 +92,17 @@ def _vector_nrms(result: RunResult, filtered: dict[str, np.ndarray]) -> dict:
 
 
 def compute_metrics(result: RunResult, ideal: IdealResult | None = None,
-                    stability: Verdict | None = None) -> dict:
+                    stability: Verdict | None = None,
+                    filtered: dict[str, np.ndarray] | None = None) -> dict:
     """The figures of merit (module doc); ``ideal``: the same operator on the ideal object
-    (the fidelity figures); ``stability``: the run's verdict, when the caller has it (else
+    (the fidelity figures); ``stability``: the run's verdict and ``filtered``: its
+    :func:`filtered_truths` of the rendered components, when the caller has them (else
     computed here)."""
     log = result.log
     out: dict = {"scenario": result.scenario.name, "estimator": result.scenario.observer.method}
     est = {}
-    filtered = filtered_truths(result, result.rendered)
+    if filtered is None:
+        filtered = filtered_truths(result, result.rendered)
     for c in result.rendered:
         truth = log[f"F_Ba_B_true_{c}"]
         hat = log[f"F_Ba_B_hat_{c}"]

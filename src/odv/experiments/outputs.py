@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from odv.config import dumps_toml, to_mapping, write_atomic
-from odv.experiments.metrics import compute_metrics
+from odv.experiments.metrics import compute_metrics, filtered_truths
 from odv.experiments.runner import IdealResult, RunResult
 from odv.outdir import PROVENANCE, provenance
 
@@ -102,15 +102,16 @@ def write_run(
     when the caller has it (odv.experiments.metrics.compute_metrics)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    truths = filtered_truths(result, result.rendered)  # for the metrics and the figures
     if figures and child is not None:
-        child.submit(write_figures, out, result, ideal, animation)
-    metrics = compute_metrics(result, ideal, stability)
+        child.submit(write_figures, out, result, ideal, animation, truths)
+    metrics = compute_metrics(result, ideal, stability, truths)
     metrics["outcome"] = outcome(result, metrics)
     write_atomic(out / "scenario.toml", scenario_toml(result.scenario))
     write_atomic(out / "log.csv", result.log.to_csv())
     write_atomic(out / "metrics.json", to_json(metrics))
     if figures and child is None:
-        write_figures(out, result, ideal, animation)
+        write_figures(out, result, ideal, animation, truths)
     if video and result.log.n > 1:
         from odv.experiments.video import write_video
 
@@ -123,23 +124,25 @@ def write_run(
 
 
 def write_figures(out: Path, result: RunResult, ideal: IdealResult | None = None,
-                  animation: bool = False) -> None:
+                  animation: bool = False, truths: dict | None = None) -> None:
     """The run's figures into ``out``: Figs. 12-14 of the paper for the planar SCARA (and
     ``animation``: a top view, ``top_view.gif``), the estimate at B and the hand's path
-    against the ideal object's for a 6- or 7-joint arm; none for a run of one sample."""
+    against the ideal object's for a 6- or 7-joint arm; none for a run of one sample.
+    ``truths``: the run's filtered_truths (odv.experiments.metrics), when the caller has
+    them (a child process that draws then loads no compiled filter)."""
     from odv.experiments import figures as F
 
     if result.log.n <= 1:
         return
     if not F.is_planar(result):  # a 6- or 7-joint arm
-        write_atomic(out / "estimate_at_B.png", F.estimate_3d_png(result))
+        write_atomic(out / "estimate_at_B.png", F.estimate_3d_png(result, truths))
         if ideal is not None:
             run, ide = F.hand_traces(result, ideal)
             write_atomic(out / "hand_vs_ideal.png", F.hand_paths_png(
                 f"{result.scenario.name}: the operator's hand on the rendered object and on "
                 "the ideal one", [(result.scenario.observer.method.upper(), "-", run)], ide))
         return
-    write_atomic(out / "fig12_estimate_along_ZB.png", F.fig12_png(result))
+    write_atomic(out / "fig12_estimate_along_ZB.png", F.fig12_png(result, truths))
     write_atomic(out / "fig13_estimate_at_H.png", F.fig13_png(result))
     write_atomic(out / "fig14_path_and_heading.png", F.fig14_png(result, ideal))
     if animation:
