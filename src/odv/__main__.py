@@ -1,3 +1,3 @@
-from odv.cli.main import main
+from odv.cli.main import run
 
-raise SystemExit(main())
+run()

@@ -133,6 +133,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signum, handler)
 
 
+def run() -> None:
+    """The ``odv`` command (the console script, ``python -m odv``): :func:`main`, then the
+    process ends at once, without tearing the interpreter down, when nothing else runs in it
+    (no other thread, no child process), it made no multiprocessing lock or semaphore (a
+    pool's: multiprocessing's own exit releases them) and its output is flushed: freeing
+    numba's, MuJoCo's and the imports' million objects one by one took 0.2-0.3 s of CPU
+    after an ``odv simulate``."""
+    code = main()
+    import multiprocessing
+    import os
+    import threading
+
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe: Python's own exit reports it
+        raise SystemExit(code) from None
+    if (threading.active_count() == 1 and not multiprocessing.active_children()
+            and "multiprocessing.synchronize" not in sys.modules):
+        os._exit(code)
+    raise SystemExit(code)
+
+
 def _interrupt(exc: BaseException | None) -> KeyboardInterrupt | None:
     """The interrupt that ``exc`` is, or was raised from (an extension module that
     initialised when the signal came turns it into "ImportError: initialization failed")."""
@@ -190,4 +213,4 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run()
