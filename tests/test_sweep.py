@@ -21,7 +21,7 @@ pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 from odv.cli.main import main  # noqa: E402
-from odv.sweep import load_spec, read_points, run_sweep  # noqa: E402
+from odv.sweep import load_spec, read_points, run_sweep, start_sweep  # noqa: E402
 
 SCALED = ('scale = ["virtual_object.inertia_G", "virtual_object.K_P", "virtual_object.D_P", '
           '"virtual_object.K_Theta", "virtual_object.D_Theta"]')
@@ -213,6 +213,14 @@ def test_a_sweep_on_the_callers_process_pool_equals_a_serial_one(tmp_path):
     assert (summary.ran, summary.failed, summary.lost) == (8, 0, 0)
     run_sweep(spec, tmp_path / "serial", serial=True)
     assert _same(_rows(tmp_path / "pool"), _rows(tmp_path / "serial"))
+    with workers(2) as pool:  # queued without waiting (odv reproduce), other work behind it
+        finish = start_sweep(spec, tmp_path / "queued", pool)
+        other = pool.apply_async(sum, ([1, 2],))
+        summary = finish()
+        assert other.get() == 3
+    assert (summary.ran, summary.failed, summary.lost) == (8, 0, 0)
+    assert _same(_rows(tmp_path / "queued"), _rows(tmp_path / "serial"))
+    assert start_sweep(spec, tmp_path / "serial", None)().ran == 0  # no pool: in-process
 
 
 def test_cli_sweep_and_maps(tmp_path, capsys):
