@@ -251,7 +251,7 @@ def test_numba_cache_dir_that_numba_cannot_use_keeps_the_cache_beside_the_source
     (tree / "odv_sources.sha1").write_text("the digest")
     monkeypatch.setattr(C, "IN_TREE", tree)
     monkeypatch.setattr(C, "_sources_digest", lambda: "the digest")
-    monkeypatch.setattr(C, "cache_files", lambda: [kernel])
+    monkeypatch.setattr(C, "cache_files", lambda roots=None: [kernel])
     monkeypatch.setattr(C, "_warned", set())
     (tmp_path / "a_file").write_text("")
     env = tmp_path / "a_file" if kind == "file" else tmp_path / "a_file" / "numba"
@@ -263,6 +263,32 @@ def test_numba_cache_dir_that_numba_cannot_use_keeps_the_cache_beside_the_source
                    f"create: numba caches in {tree} instead"]
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "new"))  # numba creates it
     assert C.cache_dir() == tmp_path / "new"
+
+
+def test_a_process_with_its_own_numba_cache_dir_leaves_the_cache_beside_the_sources(
+        tmp_path, monkeypatch):
+    """A new NUMBA_CACHE_DIR has no stamp of the sources yet: its stale kernels go, but the
+    cache beside the sources, which other processes use, stays (it was dropped too, and the
+    next run there compiled every kernel again: a benchmark's start-up measured in a
+    temporary cache cost the next odv simulate 66 s)."""
+    import odv.compiled as C
+
+    src = tmp_path / "odv"
+    (src / "__pycache__").mkdir(parents=True)
+    beside = src / "__pycache__" / "cycle.cycle_step-130.py311.nbi"
+    beside.write_bytes(b"kernel")
+    own = tmp_path / "cache"
+    (own / "odv").mkdir(parents=True)
+    stale = own / "odv" / "cycle.cycle_step-130.py311.nbi"
+    stale.write_bytes(b"old kernel")
+    monkeypatch.setattr(C, "SOURCES", src)
+    monkeypatch.setattr(C, "IN_TREE", src / "__pycache__")
+    monkeypatch.setattr(C, "_sources_digest", lambda: "the digest")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(own))
+    assert C.ensure_fresh_cache() is True
+    assert beside.exists() and not stale.exists()
+    assert (own / "odv_sources.sha1").read_text() == "the digest"
+    assert C.ensure_fresh_cache() is False
 
 
 def _start(args: list[str], tmp_path: Path, wait_for: str) -> subprocess.Popen:

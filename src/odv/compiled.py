@@ -65,11 +65,13 @@ def _warn(message: str) -> None:
         print(f"warning: odv: {message}", file=sys.stderr)
 
 
-def cache_files() -> list[Path]:
-    """numba's index (.nbi) and data (.nbc) files of odv's kernels."""
-    roots = [Path(__file__).parent]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+def cache_files(roots: list[Path] | None = None) -> list[Path]:
+    """numba's index (.nbi) and data (.nbc) files of odv's kernels (under ``roots``; by
+    default beside the sources and in NUMBA_CACHE_DIR)."""
+    if roots is None:
+        roots = [SOURCES]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
     out: list[Path] = []
     for root in roots:
         if root.is_dir():
@@ -117,8 +119,10 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
-#: where numba caches odv's kernels without NUMBA_CACHE_DIR: beside the sources
-IN_TREE = Path(__file__).parent / "__pycache__"
+#: odv's sources: numba caches each module's kernels in the __pycache__ beside it
+SOURCES = Path(__file__).parent
+#: where odv keeps its stamp and designs without NUMBA_CACHE_DIR
+IN_TREE = SOURCES / "__pycache__"
 
 
 def cache_dir() -> Path:
@@ -156,7 +160,10 @@ def ensure_fresh_cache() -> bool:
             return False
     except OSError:
         pass
-    for p in cache_files():
+    # only the cache this stamp is for: a process with its own NUMBA_CACHE_DIR (a new empty
+    # one has no stamp yet) must not drop the cache beside the sources that others use
+    root = SOURCES if cache_dir() == IN_TREE else cache_dir()
+    for p in cache_files([root]):
         try:
             p.unlink()
         except OSError:
