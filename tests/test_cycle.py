@@ -43,6 +43,27 @@ def test_at_rest_holding_the_object_the_torque_is_gravity_compensation():
     np.testing.assert_allclose(tau, 0.0, atol=1e-9)  # gravity along the SCARA's joint axes
 
 
+def test_a_reference_gone_bad_inside_the_cycle_holds_the_arm_against_gravity():
+    """The inputs usable, the virtual model's state not (its mass zeroed in the workspace,
+    which validation refuses: a division by zero, NaN): the torque is the safe stop's hold at
+    the measured state, c(q, qd) - nan_damping diag(M) qd, counted; not zero (the arm would
+    fall)."""
+    from odv.virtual import kernel as VK
+
+    c, q, F = _panda()
+    qd = np.linspace(-0.05, 0.05, 7)
+    c.vim.P[VK.P_M] = 0.0
+    before = c.controller.status().nonfinite_count
+    for _ in range(3):
+        tau = c.step(q, qd, F)
+    assert not np.all(np.isfinite(c.vim.S))  # the reference is NaN
+    s = c.robot.evaluate(q, qd)
+    hold = s.c - c.controller.params.nan_damping * np.diag(s.M) * qd
+    np.testing.assert_allclose(tau, hold, rtol=1e-9, atol=1e-9)
+    assert np.abs(s.c).max() > 1.0  # zero torque would let the arm fall
+    assert c.controller.status().nonfinite_count == before + 3
+
+
 @pytest.mark.parametrize(("q", "qd", "F", "name"), [
     (np.zeros(2), np.zeros(3), F_SCARA, "q_meas"),
     (Q_SCARA, np.zeros(4), F_SCARA, "qd_meas"),

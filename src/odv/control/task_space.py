@@ -392,7 +392,18 @@ def controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_
     if P[P_DC] != 0.0:
         for k in range(n):
             S[tcmd + k] -= S[dhat + k]
-    # 7. saturation, NaN-safe
+    # 7. a command that is not finite (a reference that is not: the virtual model's state)
+    #    holds the arm where it is, as the safe stop does: the bias forces at (q, qd) minus
+    #    nan_damping diag(M) qd, counted; then saturation, NaN-safe (a zero where even that
+    #    is not finite)
+    finite = True
+    for k in range(n):
+        if not math.isfinite(S[tcmd + k]):
+            finite = False
+    if not finite:
+        S[S_NONFINITE_COUNT] += 1.0
+        for k in range(n):
+            S[tcmd + k] = RW[oC + k] - P[P_NAN_D] * RW[oM + k * n + k] * qd[qdo + k]
     _saturate(P, S, tmax, tcmd, tau, n)
     for k in range(n):
         u = S[tau + k] - S[ff + k]
