@@ -45,7 +45,7 @@ from odv.control.task_space import MAX_ABS_Q, MAX_ABS_QD, ControllerParams, Mode
 from odv.errors import ParameterError
 from odv.estimation import kernel as OK
 from odv.estimation.observer import HandlingWrenchObserver, ObserverParams
-from odv.fpmode import flush_subnormals, restore, restore_mode
+from odv.fpmode import flush_subnormals, restore_mode
 from odv.robot import kernel as RK
 from odv.robot.ccall import borrowed, f64_array
 from odv.robot.model import RobotModel
@@ -99,8 +99,7 @@ P_SIZE = P_PO + PO.PO_P_SIZE
 (S_F_BA_B_HAT, S_F_A_E_O_HAT, S_F_GA_G, S_P_REF, S_R_REF, S_V_REF, S_A_REF, S_R_OB, S_R_OG,
  S_TMP) = (0, 6, 12, 18, 21, 30, 36, 42, 51, 60)
 S_BAD, S_READY = 66, 67
-S_MODE = 68  # the caller's floating-point mode, kept by cycle_entry (odv.fpmode)
-S_PO = 69  # the passivity observer's state (then its n joint rates, at S_SIZE)
+S_PO = 68  # the passivity observer's state (then its n joint rates, at S_SIZE)
 S_SIZE = S_PO + PO.PO_S_SIZE
 # CI: cycle_entry's first argument, in place of (W, O, RI): each array argument costs about
 # 40 ns of a call from Python. The workspace W's address and size, the torque's offset in W,
@@ -171,7 +170,6 @@ def cycle_entry(CI, q, qd, F, out):
     if out.shape[0] != n:
         return 4
     mode = flush_subnormals()  # a robot at rest must not slow the cycle down (odv.fpmode)
-    W[O[1] + S_MODE] = mode  # for ControlCycle.step, should cycle_step raise
     cycle_step(W, O, RI, q, qd, F)
     restore_mode(mode)
     tau = CI[CI_TAU]
@@ -426,15 +424,11 @@ class ControlCycle:
         """One period; returns the joint torques (N m) as a new array, or in ``out`` (a
         writable float64 vector of n, for a driver that allocates nothing per period)."""
         tau = _empty(self._n) if out is None else out
-        try:
-            try:  # float64 contiguous vectors: one compiled call, which checks their lengths
-                bad = self._entry(self.CI, q_meas, qd_meas, F_m_E_meas, tau)
-            except TypeError:  # anything else: converted once (or refused), then that call
-                bad = self._entry(self.CI, *self._converted(q_meas, qd_meas, F_m_E_meas),
-                                  self._out(tau))
-        except ArithmeticError:  # raised in the flushed cycle
-            restore(int(self.S[S_MODE]))  # the caller's mode back
-            raise
+        try:  # float64 contiguous vectors: one compiled call, which checks their lengths
+            bad = self._entry(self.CI, q_meas, qd_meas, F_m_E_meas, tau)
+        except TypeError:  # anything else: converted once (or refused), then that call
+            bad = self._entry(self.CI, *self._converted(q_meas, qd_meas, F_m_E_meas),
+                              self._out(tau))
         if bad:
             self._converted(q_meas, qd_meas, F_m_E_meas)  # raises, naming the argument
             self._out(tau)

@@ -26,7 +26,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["flush_subnormals", "restore_mode", "restore", "flushed", "FTZ_DAZ", "SUPPORTED"]
+__all__ = ["flush_subnormals", "restore_mode", "flushed", "FTZ_DAZ", "SUPPORTED"]
 
 #: MXCSR's flush-to-zero (bit 15) and denormals-are-zero (bit 6) bits
 FTZ_DAZ = 0x8040
@@ -93,13 +93,6 @@ def current_mode():
     mode = flush_subnormals()
     restore_mode(mode)
     return mode
-
-
-def restore(mode: int) -> None:
-    """From Python: put back the mode :func:`flush_subnormals` returned in compiled code that
-    then raised (so never reached its :func:`restore_mode`); 0 (none kept) does nothing."""
-    if mode:
-        _leave(mode)
 
 
 class flushed:  # noqa: N801 - used as a context manager, like a function
