@@ -15,11 +15,17 @@ called through its address, as odv.sim.loop does), two ways:
   against its last row, and the replay to end in the same joint state): MuJoCo computing the
   same trajectory, without operator model, sensors, control cycle or log.
 
-For the breakdown, a fourth run: the closed loop's plant periods alone (odv.sim.loop.
+Both with MuJoCo's profiling timer off, as the plant's periods run (odv.sim.loop: the clock
+the ``mujoco`` package installs as ``mjcb_time``, read around every stage of a step, costs
+about a quarter of a small model's ``mj_step``). For context, ``constant torques`` once more
+with the timer on, as MuJoCo runs by default from Python.
+
+For the breakdown, a further run: the closed loop's plant periods alone (odv.sim.loop.
 plant_period: MuJoCo with the operator's hand, F/T sensor, encoders) under the torques the
 control cycle computed (recorded), so that loop - plant periods = control cycle + log.
 
-The four runs (closed loop, constant, same motion, plant periods) are repeated ``--pairs``
+The five runs (closed loop, constant, same motion, plant periods, constant timed) are repeated
+``--pairs``
 times per robot, rotating the order; the ratios are taken within each repetition (same moment
 of the shared machine) and reported as median [min, max]. The closed-loop time is
 run_scenario's whole call (set-up: the MJCF parsed, the blocks built; then the compiled loop);
@@ -39,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from odv.cycle import cycle_step
-from odv.robot.ccall import ccall
+from odv.robot.ccall import ccall, i64_array
 from odv.sim import kernels as SK
 from odv.sim import loop as SL
 
@@ -48,21 +54,32 @@ ROBOTS = (("scara", "E2", 10.0), ("panda, 7 joints", "E2_3D", 8.0))
 
 
 @njit
-def _bare_steps(step, m, d, n):
-    """n mj_step calls, nothing else (the torques stay what ctrl holds)."""
+def _bare_steps(step, m, d, n, clock, timer_off):
+    """n mj_step calls, nothing else (the torques stay what ctrl holds); with ``timer_off``
+    MuJoCo's profiling timer off, as in the plant's periods (odv.sim.loop)."""
+    c = i64_array(clock, 1)
+    saved = c[0]
+    if timer_off:
+        c[0] = 0
     for _ in range(n):
         ccall(step, (m, d))
+    c[0] = saved
 
 
 @njit
-def _replay(step, m, d, ctrl, xfrc, act, body, u_ctrl, u_xfrc):
-    """Bare MuJoCo through a recorded motion: per step, set ctrl and the object's xfrc."""
+def _replay(step, m, d, ctrl, xfrc, act, body, u_ctrl, u_xfrc, clock):
+    """Bare MuJoCo through a recorded motion: per step, set ctrl and the object's xfrc
+    (MuJoCo's profiling timer off, as in the plant's periods)."""
+    c = i64_array(clock, 1)
+    saved = c[0]
+    c[0] = 0
     for k in range(u_ctrl.shape[0]):
         for i in range(act.size):
             ctrl[act[i]] = u_ctrl[k, i]
         for i in range(6):
             xfrc[body, i] = u_xfrc[k, i]
         ccall(step, (m, d))
+    c[0] = saved
 
 
 @njit
@@ -161,7 +178,7 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
 
     from odv.experiments.runner import LAST_TIMING, make_plant, prepare, run_scenario
     from odv.experiments.scenario import load_scenario
-    from odv.robot.mujoco_c import function_address
+    from odv.robot.mujoco_c import TIMER, function_address, variable_address
 
     sc = load_scenario(name)
     sc = sc.replace(run=dataclasses.replace(sc.run, duration=duration))
@@ -189,20 +206,29 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
                       and np.array_equal(fm.body_mass, m.body_mass))
     assert same_model
 
-    def bare_constant():
+    clock = variable_address(TIMER)
+
+    def bare(timer_off: bool) -> float:
         plant.reset()
         plant.hold_still()  # ctrl: the gravity torques at the start
         t = time.perf_counter()
-        _bare_steps(step, ma, da, n_phys)
+        _bare_steps(step, ma, da, n_phys, clock, timer_off)
         return time.perf_counter() - t
+
+    def bare_constant():
+        return bare(True)
+
+    def bare_timed():
+        return bare(False)
 
     def bare_motion():
         plant.reset()
         t = time.perf_counter()
-        _replay(step, ma, da, d.ctrl, d.xfrc_applied, act, body, u_ctrl, u_xfrc)
+        _replay(step, ma, da, d.ctrl, d.xfrc_applied, act, body, u_ctrl, u_xfrc, clock)
         return time.perf_counter() - t
 
     bare_constant()
+    bare_timed()
     bare_motion()  # compile both loops (and check the replay below)
     replay_err = float(max(np.abs(d.qpos[plant._qadr] - q_rec).max(),
                            np.abs(d.qvel[plant._dadr] - qd_rec).max()))
@@ -231,14 +257,15 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         return dt
 
     runs = {"closed": closed, "constant": bare_constant, "motion": bare_motion,
-            "plant": plant_only}
+            "plant": plant_only, "timed": bare_timed}
     order = list(runs)
     T: dict[str, list[float]] = {k: [] for k in runs}
     for i in range(pairs):
         j = i % len(order)
         for key in order[j:] + order[:j]:  # rotate: no systematic position
             T[key].append(runs[key]())
-    tc, tb, tm, tp = (np.array(T[k]) for k in ("closed", "constant", "motion", "plant"))
+    tc, tb, tm, tp, tt = (np.array(T[k]) for k in ("closed", "constant", "motion", "plant",
+                                                    "timed"))
     tl = np.array(loops)
     r_const, r_motion = _stats(tc / tb), _stats(tc / tm)
     return {
@@ -250,6 +277,8 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         "closed_loop_s": _stats(tc), "closed_loop_compiled_loop_s": _stats(tl),
         "closed_loop_setup_s": _stats(tc - tl), "closed_loop_first_call_s": t_first,
         "bare_constant_s": _stats(tb), "bare_same_motion_s": _stats(tm),
+        "bare_constant_mujoco_timer_on_s": _stats(tt),
+        "ratio_vs_bare_constant_mujoco_timer_on": _stats(tc / tt),
         "ratio_vs_bare_constant": r_const, "ratio_vs_bare_same_motion": r_motion,
         "ratio_loop_vs_bare_constant": _stats(tl / tb),
         "ratio_loop_vs_bare_same_motion": _stats(tl / tm),
@@ -293,6 +322,10 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{ratio(r[f'ratio_vs_bare_{key}'])} | "
                   f"{r['real_time_factor_closed_loop']:.0f} / "
                   f"{r[f'real_time_factor_bare_{key}']:.0f} |")
+        print(f"| {head}, vs bare constant torques with MuJoCo's profiling timer on "
+              f"(the mujoco package's default) | {ms(r['closed_loop_s'])} | "
+              f"{ms(r['bare_constant_mujoco_timer_on_s'])} | "
+              f"{ratio(r['ratio_vs_bare_constant_mujoco_timer_on'])} | |")
         print(f"| {head}, compiled loop only, vs bare constant torques | "
               f"{ms(r['closed_loop_compiled_loop_s'])} | {ms(r['bare_constant_s'])} | "
               f"{ratio(r['ratio_loop_vs_bare_constant'])} | |")

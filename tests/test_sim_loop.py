@@ -39,3 +39,27 @@ def test_the_run_steps_the_blocks_own_kernels_and_noise(overrides):
     assert run.operator.t == pytest.approx(60 * dt)
     assert run.plant._operator is run.operator
     assert np.abs(run.operator.S[K.OS_F:K.OS_F + 6]).max() > 0.0
+
+
+def test_the_periods_run_without_mujocos_profiling_timer_and_put_it_back():
+    """The clock the mujoco package installs as mjcb_time feeds only mjData.timer: the plant's
+    periods clear it (its timer stays at zero) and leave it as they found it."""
+    import ctypes
+
+    import mujoco
+
+    from odv.robot.mujoco_c import TIMER, variable_address
+
+    clock = ctypes.c_void_p.from_address(variable_address(TIMER))
+    before = clock.value
+    if before is None:
+        pytest.skip("this mujoco package installs no profiling clock")
+    run = prepare(load_scenario("E2", ["run.duration=0.05"]))
+    data = run.plant.data
+    data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration = 0.0
+    for _ in range(10):
+        run.plant_period()
+    assert clock.value == before
+    assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0.0
+    mujoco.mj_step(run.plant.model, data)  # outside a period: timed as MuJoCo does
+    assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0

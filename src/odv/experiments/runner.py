@@ -29,7 +29,7 @@ from odv.experiments.log import RunLog
 from odv.experiments.scenario import Scenario
 from odv.robot.ccall import borrowed
 from odv.robot.model import RobotModel
-from odv.robot.mujoco_c import STEPPING, function_address
+from odv.robot.mujoco_c import STEPPING, TIMER, function_address, variable_address
 from odv.sim import kernels as SK
 from odv.sim import loop as SL
 from odv.sim.operator import Operator
@@ -348,6 +348,7 @@ def prepare(scenario: Scenario) -> Run:
     IP[SL.I_SENS_F], IP[SL.I_SENS_N] = plant._sens_f, plant._sens_n
     IP[SL.I_SUBSTEPS] = rp.substeps
     IP[SL.I_OPERATOR] = 1
+    IP[SL.I_TIMER] = variable_address(TIMER)
     IP[SL.I_QADR:SL.I_QADR + n] = plant._qadr
     IP[SL.I_QADR + n:SL.I_QADR + 2 * n] = plant._dadr
     IP[SL.I_QADR + 2 * n:SL.I_QADR + 3 * n] = plant._act

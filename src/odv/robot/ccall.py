@@ -22,7 +22,7 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["borrowed", "ccall", "f64_array"]
+__all__ = ["borrowed", "ccall", "f64_array", "i64_array"]
 
 
 @intrinsic
@@ -61,6 +61,24 @@ def _f64_pointer(typingctx, address):
 def f64_array(address, n):
     """The ``n`` doubles at ``address`` as a 1-D array view (no copy)."""
     return carray(_f64_pointer(address), n)
+
+
+@intrinsic
+def _i64_pointer(typingctx, address):
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, llargs):
+        return builder.inttoptr(llargs[0], ir.IntType(64).as_pointer())
+
+    return types.CPointer(types.int64)(address), codegen
+
+
+@njit(cache=True, inline="always")
+def i64_array(address, n):
+    """The ``n`` 64-bit words at ``address`` (integers, or pointers such as a C function
+    pointer variable) as a 1-D int64 array view (no copy)."""
+    return carray(_i64_pointer(address), n)
 
 
 def _borrow(context, builder, ty, value):

@@ -13,13 +13,16 @@ import functools
 import glob
 import os
 
-__all__ = ["function_address", "KINEMATICS", "no_log_file"]
+__all__ = ["function_address", "variable_address", "KINEMATICS", "no_log_file"]
 
 #: what a robot model evaluates per control cycle, in the order of odv.robot.kernel's A_*
 KINEMATICS = ("mj_kinematics", "mj_comPos", "mj_crb", "mj_comVel", "mj_fullM", "mj_jacSite",
               "mj_jacDot", "mj_rne")
 #: what the simulated plant calls per physics step
 STEPPING = ("mj_step1", "mj_step2", "mj_forwardSkip", "mj_objectVelocity")
+#: the callback that feeds mjData.timer, MuJoCo's profiling statistics: the ``mujoco``
+#: package installs a clock there, read twice around each stage of every step
+TIMER = "mjcb_time"
 
 
 @functools.cache
@@ -37,6 +40,12 @@ def function_address(name: str) -> int:
     if address is None:
         raise RuntimeError(f"libmujoco has no function {name}")
     return int(address)
+
+
+@functools.cache
+def variable_address(name: str) -> int:
+    """Address of the global variable ``name`` of the same libmujoco (e.g. ``mjcb_time``)."""
+    return int(ctypes.addressof(ctypes.c_void_p.in_dll(_library(), name)))
 
 
 @functools.cache

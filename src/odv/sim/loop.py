@@ -18,6 +18,12 @@ Three evaluation shortcuts, all exact (the same MuJoCo computations):
 * for the same reason H's velocity at the first substep is the one the end of the previous
   period evaluated.
 
+MuJoCo's profiling timer is off during the period: the ``mujoco`` package installs a clock
+as ``mjcb_time``, which every step reads twice around each of its stages to fill
+``mjData.timer``: about 0.65 us of the SCARA's 2.4 us ``mj_step`` on this machine. The period
+saves the callback, clears it and puts it back at its end; nothing but ``mjData.timer`` (which
+odv never reads) depends on it, so the physics is the same to the bit.
+
 The operator's hand (a 6-DOF hand impedance gripping the object at H),
 the F/T sensor and the encoders are the kernels of :mod:`odv.sim.kernels`, on the arrays the
 blocks of :mod:`odv.sim.operator` and :mod:`odv.sim.sensors` own (``P``, ``S``; the sensor's
@@ -35,7 +41,7 @@ import math
 import numpy as np
 from numba import njit
 
-from odv.robot.ccall import borrowed, ccall
+from odv.robot.ccall import borrowed, ccall, i64_array
 from odv.sim import kernels as K
 from odv.sim.servo import servo_torque
 from odv.spatial.kernel import cross, mm, mtv, mv, quat_of
@@ -46,7 +52,8 @@ from odv.virtual.kernel import S_R, S_Y, vim_step
 (I_N, I_IE, I_IB, I_IH, I_BODY, I_SENS_F, I_SENS_N, I_SUBSTEPS, I_OPERATOR) = range(6, 15)
 I_TAU_DELAY = 15  # control periods between the cycle's torque and the drive (odv.sim.testbed)
 I_SERVO = 16  # 1: the robot's own joint position servo takes targets (odv.sim.servo)
-I_QADR = 17  # then qposadr (n), dofadr (n), actuator ids (n)
+I_TIMER = 17  # the address of MuJoCo's profiling clock callback, mjcb_time (module doc)
+I_QADR = 18  # then qposadr (n), dofadr (n), actuator ids (n)
 #: IP[I_OPERATOR]: 0 released, 1 the simulated operator, HAND_EXTERNAL a wrench given in
 #: the operator's OS[OS_F] ([f; n] at H in O, e.g. odv view's mouse), held over the period
 HAND_EXTERNAL = 2
@@ -142,6 +149,9 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_b
     tau, qt, qdt, _ = ps_blocks(n)
     m, d = IP[I_M], IP[I_D]
     h = FP[F_H]
+    clock = i64_array(IP[I_TIMER], 1)  # MuJoCo's profiling timer off for the period
+    saved_clock = clock[0]
+    clock[0] = 0
     # the torque path (odv.sim.testbed): a delay line of whole periods, then the drive's lag
     delay, alpha = IP[I_TAU_DELAY], FP[F_ACT_ALPHA]
     src = tau
@@ -185,6 +195,7 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_b
     for i in range(n):
         PS[qt + i] = qpos[IP[qa + i]]
         PS[qdt + i] = qvel[IP[da + i]]
+    clock[0] = saved_clock
     K.ft_step(FTP, FTS, noise, sensordata, IP[I_SENS_F], IP[I_SENS_N])
     K.encoders_step(EP, ES, PS, qt)
 
