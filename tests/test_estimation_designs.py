@@ -1,5 +1,5 @@
 """The filter designs kept on disk: bit for bit scipy's, computed once, and a file that cannot
-be read rebuilt with a warning (never a failure)."""
+be read computed again with a warning (never a failure)."""
 
 from __future__ import annotations
 
@@ -92,15 +92,29 @@ def test_the_newest_designs_are_kept(store, monkeypatch):
     '{"format": 1, "designs": {"k": [["a"]]}}\n', '{"format": 99, "designs": {}}\n',
     "\x00\x01binary",
 ])
-def test_an_unreadable_file_is_rebuilt_with_one_warning(store, capsys, text):
+def test_an_unreadable_file_is_computed_again_with_one_warning(store, capsys, text):
     store.write_text(text)
     num, den = discretise(q_filter_coeffs(WN, ZETA), DT)
     err = capsys.readouterr().err
-    assert err.count("warning: odv: filter-design cache") == 1 and "rebuilt" in err
+    assert err.count("warning: odv: filter-design cache") == 1 and "computed again" in err
     numd, dend = _scipy(*q_filter_coeffs(WN, ZETA))
     np.testing.assert_array_equal(den, dend / dend[0])
     doc = json.loads(store.read_text())  # rewritten whole, readable
     assert doc["format"] == designs._FORMAT and len(doc["designs"]) == 1
+
+
+def test_a_file_that_can_be_neither_read_nor_written_warns_once(store, capsys):
+    """A directory where the file should be: every design computed (scipy's), one warning in
+    all, nothing written, no failure."""
+    store.mkdir()
+    for zeta in (0.7, 1.0, 1.2):
+        G = q_filter_coeffs(WN, zeta)
+        num, den = discretise(G, DT)
+        np.testing.assert_array_equal(den, (lambda nd: nd[1] / nd[1][0])(_scipy(*G)))
+    err = capsys.readouterr().err
+    assert err.count("warning: odv: filter-design cache") == 1, err
+    assert "computed again" in err and "rebuilt" not in err
+    assert store.is_dir() and not any(store.iterdir())
 
 
 def _corrupt(text: str, kind: str) -> str | bytes:
@@ -145,7 +159,7 @@ def test_a_damaged_design_is_never_used(store, capsys, kind):
     np.testing.assert_array_equal(den, dend / dend[0])
     np.testing.assert_array_equal(num[-numd.size:], numd / dend[0])
     err = capsys.readouterr().err
-    assert err.count("warning: odv: filter-design cache") == 1 and "rebuilt" in err
+    assert err.count("warning: odv: filter-design cache") == 1 and "computed again" in err
     designs.forget()
     assert len(designs._load()) == 1  # rewritten whole, readable
 

@@ -181,6 +181,11 @@ def _run_franka(args, scenario, ft_config, mount, out: Path) -> int:
 def _dry_run(args, scenario, client, check, mount) -> int:
     import time
 
+    # the samples that waited in the socket while the checks ran, and the gap of those the
+    # full socket dropped meanwhile, are the checks' pause, not the stream's: counted from the
+    # first sample after them
+    client.poll()
+    client.wait(0.05)
     n0, lost0 = client.received, client.lost
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < 0.2:

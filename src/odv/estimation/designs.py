@@ -118,9 +118,16 @@ def _digest(table: dict[str, list[list[float]]]) -> str:
     return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()
 
 
+_warned: set[Path] = set()
+
+
 def _warn(p: Path, exc: Exception) -> None:
+    """One warning per file and process (the children a run forks inherit the set)."""
+    if p in _warned:
+        return
+    _warned.add(p)
     print(f"warning: odv: filter-design cache {p} unreadable ({type(exc).__name__}: {exc}); "
-          "rebuilt", file=sys.stderr)
+          "the designs are computed again", file=sys.stderr)
 
 
 def forget() -> None:
