@@ -325,6 +325,42 @@ def test_a_signal_during_a_run_exits_128_plus_it_and_removes_the_partial_output(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("command", [["-m", "odv"], ["console script"]])
+def test_ctrl_c_while_the_command_imports_numba_ends_it_without_a_traceback(tmp_path, command):
+    """The signal lands while numba loads (its libraries appear in the process's maps): before
+    the command's own handlers exist, after odv's first lines."""
+    script = Path(sys.executable).with_name("odv")
+    if command == ["console script"]:
+        if not script.exists():
+            pytest.skip("odv is not installed as a console script beside this Python")
+        command = [str(script)]
+    proc = subprocess.Popen([sys.executable, *command, "simulate", "E2", "--out", "run"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    maps = Path(f"/proc/{proc.pid}/maps")
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if "numba" in maps.read_text():
+                break
+        except (FileNotFoundError, ProcessLookupError):
+            pass
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1].decode()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "odv: stopped by SIGINT"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_importing_odv_leaves_the_programs_sigint_handler_alone():
+    r = subprocess.run([sys.executable, "-c", "import signal, odv; print(signal.getsignal("
+                        "signal.SIGINT) is signal.default_int_handler)"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.stdout.strip() == "True", r.stderr
+
+
 def test_sigterm_stops_a_long_simulation(tmp_path):
     proc = _start(["simulate", "E2", "--set", "run.duration=600", "--out", "run"], tmp_path,
                   "simulate E2: 1%")

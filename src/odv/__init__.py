@@ -12,6 +12,7 @@ call. ``odv.spatial``, ``odv.estimation``, ``odv.virtual``, ``odv.control`` and
 """
 
 import os
+import sys
 
 __version__ = "0.1.0"
 
@@ -31,4 +32,33 @@ def _fresh_cache() -> None:
     guard_cache()
 
 
+def _the_odv_command() -> bool:
+    """Whether this process is the ``odv`` command (its console script or ``python -m odv``),
+    not a program that imports odv."""
+    argv = getattr(sys, "orig_argv", [])
+    return (len(argv) > 1 and os.path.basename(argv[1]) == "odv") or any(
+        a == "-m" and b == "odv" for a, b in zip(argv, argv[1:], strict=False))
+
+
+def _stop_quietly_while_starting() -> None:
+    """Ctrl-C while the ``odv`` command starts (numba's import below, 0.3 s, comes before
+    the command's own handlers, odv.cli.main) ends it as one later does: a line, exit 130, no
+    traceback. Nothing has started then; the command's handlers replace this one."""
+    import signal
+
+    def stop(signum: int, frame: object) -> None:
+        try:
+            sys.stderr.write("odv: stopped by SIGINT\n")
+            sys.stderr.flush()
+        finally:
+            os._exit(128 + signum)
+
+    try:
+        signal.signal(signal.SIGINT, stop)
+    except ValueError:  # not the main thread: an embedding program's, left alone
+        pass
+
+
+if _the_odv_command():
+    _stop_quietly_while_starting()
 _fresh_cache()
