@@ -406,8 +406,7 @@ class ControlCycle:
         for (o, a), lo, hi in zip(parts, O[:-1], O[1:], strict=True):
             W[lo:hi] = getattr(o, a)
             setattr(o, a, W[lo:hi])
-        self.W, self.O = W, O
-        self.O.setflags(write=False)
+        self.W, self.O = W, O  # O writable as RobotModel.RI (its comment), not to be written
         self._tau = k.S[TS._s_blocks(k.n, k.r)[0]:][: k.n]
         tau = (self._tau.ctypes.data - W.ctypes.data) // W.itemsize
         # cycle_entry's first argument (W stays alive with the cycle); writable, because

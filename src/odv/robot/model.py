@@ -166,9 +166,11 @@ class RobotModel:
         addresses = [function_address(f) for f in KINEMATICS] + [
             m._address, d._address, d.qpos.ctypes.data, d.qvel.ctypes.data,
             d.site_xpos.ctypes.data, d.site_xmat.ctypes.data]
+        # the kernels' integers (addresses among them: not to be written). Writable, as every
+        # integer array odv's kernels take: a read-only one is another type to numba, and
+        # compiled again for it (about 20 s of odv compile) and called on a slower path
         self.RI = np.array([n, m.nv, m.nq, m.nsite, self.site_id, self.body_id, *addresses,
                             *offsets, *self.qadr, *self.dadr], dtype=np.int64)
-        self.RI.setflags(write=False)
         self.RW = np.zeros(size)
 
     def _numeric(self, name: str) -> Array | None:
