@@ -451,10 +451,15 @@ def _dls_factor(P, S, RW, oJ, n, r, basis, js, am):
 def command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
     """The controller stage for the robot's interface: the torque law (controller_step) or
     the joint targets of the position interface (targets_step); same arguments."""
+    # offsets and flag passed on as run-time values: numba compiles a kernel once more for
+    # each set of constants its call sites pass, and these two are odv's largest (7-10 s)
+    i64 = np.int64
+    qo_, qdo_, po_, Ro_, Vo_ = i64(qo), i64(qdo), i64(po), i64(Ro), i64(Vo)
     if P[P_IFACE] != 0.0:
-        targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo)
+        targets_step(P, S, RW, RI, q, qo_, qd, qdo_, X, po_, Ro_, Vo_)
     else:
-        controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F)
+        controller_step(P, S, RW, RI, q, qo_, qd, qdo_, X, po_, Ro_, Vo_, i64(Ao), F, i64(fo),
+                        np.bool_(use_F))
 
 
 @njit(cache=True, error_model="numpy")
