@@ -220,8 +220,15 @@ def operator_intent(P, S, t):
         S[I + I_A], S[I + I_A + 1], S[I + I_A + 2] = dds * D0, dds * D1, dds * D2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def operator_wrench(P, S, p_OH, R_OH, ro, vel6):
+    """:func:`_operator_wrench` with the offset as a run-time value (numba compiles a
+    kernel once more for each constant offset its call sites pass)."""
+    _operator_wrench(P, S, p_OH, R_OH, np.int64(ro), vel6)
+
+
+@njit(cache=True)
+def _operator_wrench(P, S, p_OH, R_OH, ro, vel6):
     """The grip wrench on the object at H, [f; n] in O, into S[OS_F:], from H's position
     ``p_OH`` (3), orientation ``R_OH[ro:ro+9]`` (row-major) and twist ``vel6`` ([w; v] in O,
     MuJoCo's order); the hand holds still. The grip is a spring-damper in translation and in
@@ -236,14 +243,20 @@ def operator_wrench(P, S, p_OH, R_OH, ro, vel6):
     S[F + 5] = P[OP_KGT] * t2 + P[OP_DGT] * (S[OS_WH + 2] - vel6[2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def operator_step(P, S, p_OH, R_OH, ro, vel6):
+    """:func:`_operator_step` with the offset as a run-time value (as operator_wrench)."""
+    _operator_step(P, S, p_OH, R_OH, np.int64(ro), vel6)
+
+
+@njit(cache=True)
+def _operator_step(P, S, p_OH, R_OH, ro, vel6):
     """:func:`operator_wrench` at the current hand state, then the hand advanced by dt: the
     arm's impedance toward the minimum-jerk intent minus the grip's reaction,
         m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) + f_ff - f,
         I_h dw_h/dt = k_w log(R_Oi R_Oh^T) + d_w (w_i - w_h) - n,
     semi-implicit Euler (R_Oh <- exp(w_h dt) R_Oh). The hand carries no weight of its own."""
-    operator_wrench(P, S, p_OH, R_OH, ro, vel6)
+    _operator_wrench(P, S, p_OH, R_OH, ro, vel6)
     operator_intent(P, S, S[OS_T])
     I, F, T_, dt = OS_I, OS_F, OS_TMP, P[OP_DT]
     for i in range(3):

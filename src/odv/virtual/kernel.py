@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from odv.arrays import Layout
@@ -348,8 +349,15 @@ def _accelerations(P, S):
     S[S_K1_READY] = 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def vim_step(P, S, F, fo):
+    """:func:`_vim_step` with the offset as a run-time value: numba compiles a kernel once
+    more for each constant offset its call sites pass (the cycle's and the ideal object's)."""
+    _vim_step(P, S, F, np.int64(fo))
+
+
+@njit(cache=True, error_model="numpy")
+def _vim_step(P, S, F, fo):
     """One period dt with the wrench F[fo:fo+6] = [f; n] at G in G held (zero-order hold).
 
     Classical RK4, P[P_SUBSTEPS] steps of h = P[P_H]; after each, q_OG is renormalised (sign
