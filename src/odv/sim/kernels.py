@@ -222,17 +222,19 @@ def operator_intent(P, S, t):
 
 @njit(cache=True, inline="always")
 def operator_wrench(P, S, p_OH, R_OH, ro, vel6):
-    """:func:`_operator_wrench` with the offset as a run-time value (numba compiles a
-    kernel once more for each constant offset its call sites pass)."""
+    """The grip wrench on the object at H, [f; n] in O, into S[OS_F:], from H's position
+    ``p_OH`` (3), orientation ``R_OH[ro:ro+9]`` (row-major) and twist ``vel6`` ([w; v] in O,
+    MuJoCo's order); the hand holds still. The grip is a spring-damper in translation and in
+    rotation: f = K_g (p_h - p_H) + D_g (v_h - v_H), n = k_g log(R_Oh R_OH^T) + d_g (w_h - w_H).
+
+    The offset goes on to the compiled body as a run-time value (numba compiles a kernel
+    once more for each constant offset its call sites pass)."""
     _operator_wrench(P, S, p_OH, R_OH, np.int64(ro), vel6)
 
 
 @njit(cache=True)
 def _operator_wrench(P, S, p_OH, R_OH, ro, vel6):
-    """The grip wrench on the object at H, [f; n] in O, into S[OS_F:], from H's position
-    ``p_OH`` (3), orientation ``R_OH[ro:ro+9]`` (row-major) and twist ``vel6`` ([w; v] in O,
-    MuJoCo's order); the hand holds still. The grip is a spring-damper in translation and in
-    rotation: f = K_g (p_h - p_H) + D_g (v_h - v_H), n = k_g log(R_Oh R_OH^T) + d_g (w_h - w_H)."""
+    """:func:`operator_wrench`'s body, compiled once for every call site."""
     F, T_ = OS_F, OS_TMP
     for i in range(3):
         S[F + i] = P[OP_KG] * (S[OS_PH + i] - p_OH[i]) + P[OP_DG] * (S[OS_VH + i] - vel6[3 + i])
@@ -245,17 +247,20 @@ def _operator_wrench(P, S, p_OH, R_OH, ro, vel6):
 
 @njit(cache=True, inline="always")
 def operator_step(P, S, p_OH, R_OH, ro, vel6):
-    """:func:`_operator_step` with the offset as a run-time value (as operator_wrench)."""
+    """:func:`operator_wrench` at the current hand state, then the hand advanced by dt: the
+    arm's impedance toward the minimum-jerk intent minus the grip's reaction,
+        m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) + f_ff - f,
+        I_h dw_h/dt = k_w log(R_Oi R_Oh^T) + d_w (w_i - w_h) - n,
+    semi-implicit Euler (R_Oh <- exp(w_h dt) R_Oh). The hand carries no weight of its own.
+
+    The offset goes on as a run-time value, as in :func:`operator_wrench`.
+    """
     _operator_step(P, S, p_OH, R_OH, np.int64(ro), vel6)
 
 
 @njit(cache=True)
 def _operator_step(P, S, p_OH, R_OH, ro, vel6):
-    """:func:`operator_wrench` at the current hand state, then the hand advanced by dt: the
-    arm's impedance toward the minimum-jerk intent minus the grip's reaction,
-        m_h dv_h/dt = K_a (p_i - p_h) + D_a (v_i - v_h) + f_ff - f,
-        I_h dw_h/dt = k_w log(R_Oi R_Oh^T) + d_w (w_i - w_h) - n,
-    semi-implicit Euler (R_Oh <- exp(w_h dt) R_Oh). The hand carries no weight of its own."""
+    """:func:`operator_step`'s body, compiled once for every call site."""
     _operator_wrench(P, S, p_OH, R_OH, ro, vel6)
     operator_intent(P, S, S[OS_T])
     I, F, T_, dt = OS_I, OS_F, OS_TMP, P[OP_DT]

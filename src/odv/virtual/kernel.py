@@ -351,13 +351,6 @@ def _accelerations(P, S):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def vim_step(P, S, F, fo):
-    """:func:`_vim_step` with the offset as a run-time value: numba compiles a kernel once
-    more for each constant offset its call sites pass (the cycle's and the ideal object's)."""
-    _vim_step(P, S, F, np.int64(fo))
-
-
-@njit(cache=True, error_model="numpy")
-def _vim_step(P, S, F, fo):
     """One period dt with the wrench F[fo:fo+6] = [f; n] at G in G held (zero-order hold).
 
     Classical RK4, P[P_SUBSTEPS] steps of h = P[P_H]; after each, q_OG is renormalised (sign
@@ -365,7 +358,16 @@ def _vim_step(P, S, F, fo):
     and counter, and the accelerations at the new state. Those rates are the next step's first
     stage with only the wrench changed (they are affine in it: _rates), so a period of one
     substep evaluates eqs. (2)-(10) four times, not five.
+
+    The offset goes on to the compiled body as a run-time value: numba compiles a kernel
+    once more for each constant offset its call sites pass.
     """
+    _vim_step(P, S, F, np.int64(fo))
+
+
+@njit(cache=True, error_model="numpy")
+def _vim_step(P, S, F, fo):
+    """:func:`vim_step`'s body, compiled once for every call site."""
     for i in range(6):
         S[S_F + i] = F[fo + i]
     h = P[P_H]
