@@ -343,10 +343,23 @@ def _parse(data: dict, path: Path) -> SweepSpec:
         raise ParameterError("samples", "must be >= 1 when a parameter has low/high", samples)
     if samples and not any(p.is_random for p in params):
         raise ParameterError("samples", "needs a parameter with low/high", samples)
+    scaled: dict[str, str] = {}
+    for p in params:
+        for k in p.scale:
+            if k in keys:
+                raise ParameterError(f"parameters[{p.key}].scale", "lists a swept key (a key is "
+                                     "either swept or scaled)", k)
+            if k in scaled:
+                raise ParameterError(f"parameters[{p.key}].scale", f"lists a key already "
+                                     f"scaled with {scaled[k]}", k)
+            scaled[k] = p.key
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ParameterError("description", "must be a string", description)
     plot = _plot(data.get("plot", {}), keys, metrics)
     spec = SweepSpec(name=name, scenario=scenario, parameters=params, metrics=tuple(metrics),
                      set=tuple(sets), seed=seed, samples=samples,
-                     description=str(data.get("description", "")), plot=plot, source=str(path))
+                     description=description, plot=plot, source=str(path))
     if spec.n_points > MAX_POINTS:
         raise ParameterError("parameters", f"make {spec.n_points} points; at most "
                              f"{MAX_POINTS} in one sweep")
@@ -398,6 +411,9 @@ def _parameter(t: Any, i: int) -> Parameter:
     else:
         start, stop = _num(t.get("start"), f"{where}.start"), _num(t.get("stop"), f"{where}.stop")
         num = _int(t.get("num"), f"{where}.num", 1)
+        if num > MAX_POINTS:
+            raise ParameterError(f"{where}.num", f"must be at most {MAX_POINTS} (the points of "
+                                 "one sweep)", num)
         spacing = t.get("spacing", "linear")
         if spacing not in SPACINGS:
             raise ParameterError(f"{where}.spacing", f"must be one of {', '.join(SPACINGS)}",
