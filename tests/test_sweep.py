@@ -264,6 +264,13 @@ BAD = [
      "virtual_object.D_Thet"),
     ("samples_without_random", "seed = 0", "seed = 0\nsamples = 3", "samples"),
     ("bad_toml", "seed = 0", "seed = = 0", "invalid TOML"),
+    ("huge_grid", "values = [15.0, 0.5]", "start = 1.0\nstop = 2.0\nnum = 2000000000",
+     "num: must be at most 10000000"),
+    ("scale_swept_key", 'key = "observer.method"\nvalues = ["dob", "easy"]',
+     'key = "virtual_object.K_P"\nvalues = [[900.0, 900.0, 900.0]]',
+     "scale: lists a swept key (a key is either swept or scaled) (got 'virtual_object.K_P')"),
+    ("description_table", "seed = 0", "seed = 0\ndescription = {a = 1}",
+     "description: must be a string"),
 ]
 
 
@@ -305,3 +312,24 @@ def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys):
     assert main(["sweep", str(other), "--out", str(out), "--serial"]) == 2
     assert "holds the results of another sweep" in capsys.readouterr().err
     assert len(read_points(out)) == 2
+
+
+def test_a_damaged_results_directory_is_refused_before_any_run(tmp_path, capsys):
+    text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0]").replace(
+        "values = [15.0, 0.5]", "values = [15.0]")
+    spec = _spec(tmp_path, text)
+    damaged = tmp_path / "damaged"
+    assert main(["sweep", str(spec), "--out", str(damaged), "--serial"]) == 0
+    capsys.readouterr()
+    (damaged / "points" / "part-00000000000000000001-1-000001.parquet").write_text("garbage")
+    (tmp_path / "meta_dir" / "sweep.json").mkdir(parents=True)
+    (tmp_path / "points_file").mkdir()
+    (tmp_path / "points_file" / "points").write_text("")
+    for out, expect in ((damaged, "holds a part that cannot be read as this sweep's rows"),
+                        (tmp_path / "meta_dir", "sweep.json is not a file"),
+                        (tmp_path / "points_file", "points is not a directory")):
+        before = sorted(out.rglob("*"))
+        assert main(["sweep", str(spec), "--out", str(out), "--serial"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and expect in err and "\n" not in err, err
+        assert sorted(out.rglob("*")) == before

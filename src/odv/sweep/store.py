@@ -78,6 +78,11 @@ class Store:
         store = cls(Path(out), spec)
         meta = store.out / "sweep.json"
         fp = spec.fingerprint()
+        for path, kind, ok in ((meta, "file", Path.is_file), (store.parts, "directory",
+                                                              Path.is_dir)):
+            if path.exists() and not ok(path):
+                raise ParameterError("--out", f"{path} is not a {kind}; choose another "
+                                     "directory", str(out))
         if meta.is_file():
             try:
                 old = json.loads(meta.read_text())
@@ -140,7 +145,14 @@ def read_points(out: str | Path, columns: list[str] | None = None, schema=None):
     parts = p / "points" if (p / "points").is_dir() else p
     if not parts.is_dir() or not any(parts.glob("part-*.parquet")):
         raise ParameterError(str(out), "holds no sweep results (no points/part-*.parquet)")
-    table = ds.dataset(parts, format="parquet", schema=schema).to_table(columns=columns)
+    import pyarrow as pa
+
+    try:
+        table = ds.dataset(parts, format="parquet", schema=schema).to_table(columns=columns)
+    except (pa.ArrowException, OSError) as err:  # a part damaged or from elsewhere
+        why = " ".join(str(err).split())
+        raise ParameterError(str(parts), f"holds a part that cannot be read as this sweep's "
+                             f"rows ({why[:200]}); move it away") from None
     if "point_index" in table.column_names:
         table = table.sort_by("point_index")
     return table
