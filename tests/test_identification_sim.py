@@ -25,6 +25,7 @@ from odv.identification.experiment import (
     identify_in_simulation,
     observer_overrides,
     observer_overrides_from_toml,
+    run_excitation,
     static_payload_guess,
 )
 
@@ -264,3 +265,19 @@ def test_cli_identify_bad_input(tmp_path, capsys):
     assert main(["identify", "E1", "--set", "object.mass=2.0", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert all(line.startswith("error:") for line in err) and len(err) == 2
+
+
+def test_an_excitation_too_long_for_the_limits_is_refused_before_any_run(tmp_path, capsys):
+    # --limit identify_periods raised: the log of 1e6 periods (2e9 rows, 1.4 TiB) is still
+    # bounded by log_rows, on one line before the excitation starts
+    out = tmp_path / "out"
+    assert main(["identify", "E1", "--limit", "identify_periods=1e9", "--periods", "1000000",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --periods: n_periods: ") and "\n" not in err, err
+    assert "--limit log_rows=N" in err and not out.exists()
+    run = load_scenario("E1").run
+    with pytest.raises(ParameterError, match="hold_s: .* physics steps"):
+        IdentificationRunParams(hold_s=1e308).check_size(run)
+    with pytest.raises(ParameterError, match="n_periods: .* logged periods"):
+        run_excitation(load_scenario("E1"), IdentificationRunParams(settle_s=1e9))

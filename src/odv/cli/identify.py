@@ -85,6 +85,7 @@ def run_identify(args: argparse.Namespace) -> int:
         params = IdentificationRunParams(n_periods=args.periods)
         if args.periods is not None:
             v.within_limit("identify_periods", args.periods, "periods", args.periods)
+        params.check_size(scenario.run)
     except ParameterError as err:
         raise err.within(source="--periods") from None
     final = check_out_dir(args.out)

@@ -33,6 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 from odv import validation as v
 from odv.errors import ParameterError
 from odv.identification.excitation import (
+    DEFAULT_N_PERIODS,
+    DEFAULT_PERIOD_S,
     ISO_REDUCED_SPEED,
     FourierExcitation,
     default_excitation_params,
@@ -125,6 +127,16 @@ class IdentificationRunParams:
             object.__setattr__(self, "envelope_E", tuple(tuple(float(x) for x in r)
                                                          for r in env))
         v.nonnegative("weight_half_width", self.weight_half_width, "m")
+
+    def check_size(self, run) -> None:  # noqa: ANN001 (odv.experiments.scenario.RunParams)
+        """Refuse a run whose log or physics steps exceed the resource limits at the scenario's
+        ``run.control_dt`` and ``run.physics_dt`` (before any work)."""
+        periods = DEFAULT_N_PERIODS if self.n_periods is None else self.n_periods
+        seconds = periods * DEFAULT_PERIOD_S + self.settle_s
+        v.within_limit("log_rows", round(seconds / run.control_dt), "n_periods",
+                       self.n_periods, "(n_periods x 4 s + settle_s) / control_dt =")
+        v.within_limit("physics_steps", (self.hold_s + seconds) / run.physics_dt, "hold_s",
+                       self.hold_s, "(hold_s + n_periods x 4 s + settle_s) / physics_dt =")
 
     def given_payload(self) -> PayloadGuess:
         if self.payload != "given":
@@ -243,6 +255,7 @@ def run_excitation(
 
     params = params or IdentificationRunParams()
     rp = scenario.run
+    params.check_size(rp)
     dt = rp.control_dt
     plant = make_plant(scenario)
     robot = scenario_robot(scenario)
