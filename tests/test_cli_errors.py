@@ -82,6 +82,8 @@ FLAGS = [
     ("delay_negative", ["analyze", "one-dof", "--delay-samples", "-3"], "--delay-samples"),
     ("config_missing", ["analyze", "one-dof", "--config", "/nonexistent/x.toml"], "--config"),
     ("unknown_command", ["frobnicate"], "COMMAND"),
+    ("ill_conditioned", ["analyze", "one-dof", "--mass", "10000", "--virtual-mass", "0.001"],
+     "one-dof parameters: minreal changed the frequency response of dob"),
 ]
 
 LINE = re.compile(r"^error: \S.*: .+$")

@@ -424,7 +424,14 @@ def analyze_blocks(params: OneDofParams, b: Blocks) -> Result:
         sys = interconnection(b, name)
         internal = np.linalg.eigvals(sys.A) if sys.nstates else np.zeros(0, complex)
         if raws is not None:
-            tf = checked_minreal(raws[name], sys)
+            try:
+                tf = checked_minreal(raws[name], sys)
+            except RuntimeError as err:  # the tf algebra's roots are lost in rounding
+                raise ParameterError(
+                    "one-dof parameters", f"{err}: its poles and zeros cannot be told apart "
+                    f"in double precision at these values (m_d/m = "
+                    f"{params.virtual_mass / params.mass:.3g}); values nearer Table I's work"
+                ) from None
         else:
             # Built from minimal blocks with no exact cancellation (P Qa != Q once sampled);
             # ct.minreal's default tolerance would cancel near pole-zero pairs close to z = 1
