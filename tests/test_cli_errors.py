@@ -162,6 +162,7 @@ def test_corpus_size():
     ("observer.mass=true", "observer.mass"),
     ("virtual_object.K_P=[true, 1, 1]", "virtual_object.K_P"),
     ("supervisor.max_joint_speed=[1, 2]", "supervisor.max_joint_speed"),
+    ("sensor.bias=[1e308, 0, 0, 0, 0, 0]", "sensor.bias"),
 ])
 def test_robot_and_magnitude_errors_are_one_line_before_any_work(tmp_path, capsys, setting, key):
     out = tmp_path / "out"

@@ -158,6 +158,9 @@ def test_default_sensor_is_a_realistic_one():
         {"resolution": (0.1, 0.1, 0.1, 0.1, 0.1, -0.1)},
         {"range": (0.0,) * 6},
         {"period_steps": 1.5},
+        {"noise_std": (1e308,) + (0.0,) * 5},
+        {"bias": (0.0,) * 5 + (-1e7,)},
+        {"resolution": (1e308,) * 6},
     ],
 )
 def test_bad_sensor_params_name_the_field(kw):

@@ -37,6 +37,8 @@ MINI45_RESOLUTION = (1 / 8, 1 / 8, 1 / 8, 1 / 376, 1 / 376, 1 / 752)
 #: noise (1 sigma) of the order of the resolution; residual bias after taring (our choice)
 MINI45_NOISE_STD = (0.06, 0.06, 0.10, 2.0e-3, 2.0e-3, 1.5e-3)
 MINI45_BIAS = (0.10, -0.10, 0.20, 3.0e-3, -3.0e-3, 2.0e-3)
+#: the largest noise, bias or resolution of a reading (N, N m): beyond any F/T sensor's range
+MAX_READING = 1e6
 
 
 def _vec(key: str, value: ArrayLike, n: int, rule: str) -> tuple[float, ...]:
@@ -78,6 +80,8 @@ class ForceTorqueSensorParams:
         object.__setattr__(self, "noise_std", _vec("noise_std", self.noise_std, 6, ">=0"))
         object.__setattr__(self, "bias", _vec("bias", self.bias, 6, ""))
         object.__setattr__(self, "resolution", _vec("resolution", self.resolution, 6, ">=0"))
+        for key in ("noise_std", "bias", "resolution"):  # absurd magnitudes (a typo, 1e308)
+            val.at_most(key, getattr(self, key), MAX_READING, "N or N m")
         rng = np.array(self.range, dtype=float)
         if rng.shape != (6,) or np.any(np.isnan(rng)) or np.any(rng <= 0.0):
             raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
