@@ -159,6 +159,9 @@ def test_after_bad_samples_the_cycle_carries_on():
 
 def test_step_before_reset_is_refused():
     c = make_cycle(E2)
+    for signal in (c.tau, c.q_cmd, c.qd_cmd, c.p_ref, c.F_a_E_O_hat):  # read zero till then
+        assert not signal.any()
+    assert c.tau.shape == c.q_cmd.shape == (3,)
     with pytest.raises(RuntimeError, match="reset"):
         c.step(Q_SCARA, np.zeros(3), F_SCARA)
 

@@ -364,6 +364,8 @@ class ControlCycle:
         self.S = np.zeros(S_SIZE + robot.n)
         self._n = robot.n
         self.CI: NDArray[np.int64] | None = None  # cycle_entry's workspace (reset())
+        # the last cycle's outputs read zero before the first reset, as the other signals do
+        self._tau = self._q_cmd = self._qd_cmd = np.zeros(robot.n)
         self._entry = _not_ready  # the compiled cycle, bound by reset()
 
     # ------------------------------------------------------------------ set-up
