@@ -170,3 +170,20 @@ def test_robot_and_magnitude_errors_are_one_line_before_any_work(tmp_path, capsy
     line = _check(capsys, code, key)
     assert "(with --set)" in line
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("flag", "name", "expect"), [
+    ("--log-viewer", "run.rrd", "is a directory (it must name a file)"),
+    ("--video", "run.mp4", "is a directory (it must name a file)"),
+    ("--log-viewer", "file/run.rrd", "which is not a directory"),
+])
+def test_an_extra_output_that_cannot_be_a_file_is_refused_before_the_run(tmp_path, capsys,
+                                                                         flag, name, expect):
+    (tmp_path / "run.rrd").mkdir()
+    (tmp_path / "run.mp4").mkdir()
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "out"
+    code = main(["simulate", "E2", "--set", "run.duration=0.1", "--no-ideal", "--out", str(out),
+                 flag, str(tmp_path / name)])
+    assert expect in _check(capsys, code, f"{flag}: ")
+    assert not out.exists()

@@ -59,6 +59,23 @@ def check_out_dir(path: str | os.PathLike[str] | None, flag: str = "--out") -> P
             raise ParameterError(flag, f"is a directory with other content than odv's outputs "
                                  f"(no {PROVENANCE}); odv replaces its output directory "
                                  "whole: choose a new or empty one", str(out))
+    _check_writable_parent(out, flag)
+    return out
+
+
+def check_out_file(path: str | os.PathLike[str], flag: str) -> Path:
+    """``path`` as a file this command may (re)write, its folders made as needed; anything
+    else is a :class:`ParameterError` naming ``flag``. Creates nothing."""
+    out = Path(path)
+    if out.is_dir():
+        raise ParameterError(flag, "is a directory (it must name a file)", str(out))
+    _check_writable_parent(out, flag)
+    return out
+
+
+def _check_writable_parent(out: Path, flag: str) -> None:
+    """The nearest existing folder above ``out`` is a directory this process can write in
+    (a probe entry is made and removed)."""
     parent = out.absolute().parent
     while not parent.exists():
         parent = parent.parent
@@ -70,7 +87,6 @@ def check_out_dir(path: str | os.PathLike[str] | None, flag: str = "--out") -> P
     except OSError as exc:
         raise ParameterError(flag, f"cannot be written ({parent}: {exc.strerror})",
                              str(out)) from None
-    return out
 
 
 def _is_output(out: Path) -> bool:

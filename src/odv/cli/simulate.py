@@ -99,6 +99,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     import importlib.util
 
     from odv.errors import ParameterError
+    from odv.outdir import check_out_file
 
     for flag, path, suffix, module, extra in (
             ("--log-viewer", args.log_viewer, ".rrd", "rerun", "viewer"),
@@ -107,6 +108,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
             continue
         if not path.endswith(suffix):
             raise ParameterError(flag, f"must name a {suffix} file", path)
+        check_out_file(path, flag)
         if importlib.util.find_spec(module) is None:
             raise ParameterError(flag, f"needs the {module} package: pip install 'odv[{extra}]'",
                                  path)
