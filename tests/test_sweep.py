@@ -290,7 +290,8 @@ def test_malformed_spec_one_line_exit_2_nothing_written(tmp_path, capsys, case):
     assert time.perf_counter() - t0 < 30  # refused while checking, not after runs
 
 
-def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys):
+def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     text = SPEC_20.replace("values = [0, 5, 10, 20, 40]", "values = [0]").replace(
         "values = [15.0, 0.5]", "values = [15.0]")
     spec = _spec(tmp_path, text)
@@ -300,12 +301,14 @@ def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys):
         (["--plot", "--fix", "observer.method=\"magic\""], "--fix"),
         (["--serial", "--workers", "2"], "--serial"),
         (["--workers", "0"], "--workers"),
+        (["--plot", "--fix", "virtual_object.mass"], "--fix: must look like key=value"),
+        (["--out", ""], "--out: must be a directory path"),  # not the working directory
     ]
     for flags, expect in cases:
         assert _odv(["sweep", str(spec), "--out", str(out), *flags]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and expect in err and "\n" not in err, err
-        assert not out.exists()
+        assert not out.exists() and not (tmp_path / "points").exists()
     assert main(["sweep", str(spec), "--out", str(out), "--serial"]) == 0
     other = _spec(tmp_path, text.replace('set = ["run.duration=0.3"]',
                                          'set = ["run.duration=0.2"]'), "other.toml")

@@ -100,10 +100,10 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ParameterError("--serial", "runs without Dask: give no --scheduler or --workers")
     if args.scheduler is not None and args.workers is not None:
         raise ParameterError("--workers", "sizes a local cluster: not with --scheduler")
+    if args.out is not None and not args.out.strip():  # Path("") would be the working dir
+        raise ParameterError("--out", "must be a directory path", args.out)
     spec = load_spec(args.spec)
     out = Path(args.out) if args.out is not None else Path("results") / "sweeps" / spec.name
-    if not str(out):
-        raise ParameterError("--out", "must be a directory path", args.out)
     _check_writable(out)
     request = MapRequest.from_args(spec, args.x, args.y, args.by, args.fix, args.fidelity) \
         if args.plot else None

@@ -54,7 +54,11 @@ class MapRequest:
                                  f"(the sweep has {', '.join(keys)}): give --x and --y")
         if by in (x, y):
             raise ParameterError("--by", "must differ from the axes", by)
-        fixed = apply_overrides({}, fix)  # "a.b=1" -> {"a": {"b": 1}}, parsed as TOML
+        try:  # "a.b=1" -> {"a": {"b": 1}}, parsed as TOML
+            fixed = apply_overrides({}, fix)
+        except ParameterError as err:  # named for the flag it came from
+            raise ParameterError(err.key.replace("--set", "--fix", 1), err.problem,
+                                 err.value) from None
         pairs = []
         for item in fix:
             key = item.partition("=")[0].strip()
