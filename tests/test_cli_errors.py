@@ -163,6 +163,10 @@ def test_corpus_size():
     ("virtual_object.K_P=[true, 1, 1]", "virtual_object.K_P"),
     ("supervisor.max_joint_speed=[1, 2]", "supervisor.max_joint_speed"),
     ("sensor.bias=[1e308, 0, 0, 0, 0, 0]", "sensor.bias"),
+    ("object={mass = 1e308, p_EB_E = [0, 0, 0], inertia_B = [0.1, 0.1, 0.1]}",
+     "object.mass: must be within +-10000 kg"),
+    ("object={mass = 1.0, p_EB_E = [1e308, 0, 0], inertia_B = [0.1, 0.1, 0.1]}",
+     "object.p_EB_E: must be within +-10 m"),
 ])
 def test_robot_and_magnitude_errors_are_one_line_before_any_work(tmp_path, capsys, setting, key):
     out = tmp_path / "out"

@@ -180,6 +180,10 @@ class ObjectParams:
             object.__setattr__(self, "mass", val.positive("mass", self.mass, "kg"))
             object.__setattr__(self, "p_EB_E", val.finite_array("p_EB_E", self.p_EB_E, (3,)))
             object.__setattr__(self, "inertia_B", val.inertia("inertia_B", self.inertia_B))
+            # absurd magnitudes (a typo, 1e308) are refused before MuJoCo is handed them
+            for key, limit, unit in (("mass", 1e4, "kg"), ("p_EB_E", 10.0, "m"),
+                                     ("inertia_B", 1e4, "kg m^2")):
+                val.at_most(key, getattr(self, key), limit, unit)
 
     @property
     def is_default(self) -> bool:
