@@ -106,6 +106,19 @@ class OperatorParams:
         val.one_of("frame", self.frame, FRAMES)
         ff = val.finite_array("feedforward_force", self.feedforward_force, (3,))
         object.__setattr__(self, "feedforward_force", tuple(map(float, ff)))
+        # absurd magnitudes (a typo, 1e308) are refused before MuJoCo is handed them
+        for key, low, high, unit in (("hand_mass", 1e-3, 1e3, "kg"),
+                                     ("hand_inertia", 1e-7, 1e2, "kg m^2"),
+                                     ("co_contraction", 1e-3, 1e3, "")):
+            val.in_range(key, getattr(self, key), low, high, unit)
+        for key, limit, unit in (("arm_stiffness", 1e9, "N/m"), ("arm_damping", 1e9, "N s/m"),
+                                 ("grip_stiffness", 1e9, "N/m"), ("grip_damping", 1e9, "N s/m"),
+                                 ("wrist_stiffness", 1e8, "N m/rad"),
+                                 ("wrist_damping", 1e8, "N m s/rad"),
+                                 ("grip_torsional_stiffness", 1e8, "N m/rad"),
+                                 ("grip_torsional_damping", 1e8, "N m s/rad"),
+                                 ("feedforward_force", 1e4, "N")):
+            val.at_most(key, getattr(self, key), limit, unit)
         rows = [tuple(r) if isinstance(r, list | tuple) else (r,) for r in self.waypoints]
         widths = {len(r) for r in rows}
         if len(widths) > 1 or widths - {4, 7}:
@@ -120,6 +133,7 @@ class OperatorParams:
                 "waypoints", "times must be > 0 and strictly increasing", self.waypoints
             )
         object.__setattr__(self, "waypoints", tuple(tuple(map(float, w)) for w in wp))
+        val.at_most("waypoints", wp[:, 1:3 if planar else 4], 10.0, "m (the displacements)")
         if planar:  # (t, a, b, dpsi) -> (t, d, r) in the frame's axes, dpsi about Z_O
             d = (np.c_[np.zeros(len(wp)), wp[:, 1:3]] if self.frame == "H0"
                  else np.c_[wp[:, 1:3], np.zeros(len(wp))])
@@ -139,6 +153,7 @@ class OperatorParams:
             if piv.size not in (2, 3):
                 raise ParameterError("pivot", "must have 2 (planar) or 3 values", self.pivot)
             piv = val.finite_array("pivot", piv, (piv.size,))
+            val.at_most("pivot", piv, 10.0, "m")
             object.__setattr__(self, "pivot", tuple(map(float, piv)))
             if np.any(wp[:, 1:4] != 0.0):
                 raise ParameterError(
