@@ -20,6 +20,7 @@ from odv.analysis.stability_map import (
     map_params,
     schur_stable,
 )
+from odv.errors import ParameterError
 
 
 def test_fast_sampling_converges_to_continuous():
@@ -107,3 +108,13 @@ def test_map_csv_columns():
     row = lines[1].split(",")
     assert float(row[1]) == pytest.approx(0.5 * 20.0) and float(row[3]) == pytest.approx(2.0)
     assert math.isfinite(float(row[0]))
+
+
+def test_a_period_too_long_for_the_dynamics_is_refused_with_the_reason():
+    """At dt = 0.273 s a 984 Hz virtual model and 50 samples of delay put every pole of a
+    loop at z = 0 (exp(-wn dt) underflows): no mode has a frequency to report."""
+    p = OneDofParams(mass=6.08e3, virtual_mass=0.00325, virtual_wn_hz=984.0, virtual_zeta=0.488,
+                     crossover_hz=1.24, q_hz=0.165, q_zeta=4.26, dt=0.273, delay_samples=50,
+                     phase_margin_deg=4.2)
+    with pytest.raises(ParameterError, match="lies at z = 0"):
+        analyze_sampled(p)

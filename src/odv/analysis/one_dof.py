@@ -354,6 +354,10 @@ def loop_result(name: str, internal: np.ndarray, tf: ct.TransferFunction, dt: fl
     order = np.argsort(wn, kind="stable")
     internal, sp, wn, zeta = internal[order], sp[order], wn[order], zeta[order]
     finite = np.isfinite(wn)
+    if not finite.any():  # every pole underflowed to z = 0: no mode has a frequency
+        raise ParameterError("dt", f"sampled at {dt:g} s, every mode of the {name} loop lies "
+                             "at z = 0 (a pure delay): the period is too long for these "
+                             "dynamics", dt)
     tol = 1e-9 * np.maximum(wn, 1.0)
     pair = finite & (sp.imag > tol)
     pick = np.flatnonzero(pair)
