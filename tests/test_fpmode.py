@@ -110,3 +110,14 @@ def test_a_subnormal_positive_parameter_is_refused(key):
     with pytest.raises(ParameterError, match=key.split(".")[1] + ": must be > 0"):
         load_scenario("E2", [f"{key}=1e-310"])
     load_scenario("E2", [f"{key}=1e-300"] if key != "virtual_object.mass" else [])
+
+
+@pytest.mark.parametrize("key", ["observer.inertia_B", "virtual_object.inertia_G"])
+def test_a_subnormal_inertia_is_refused(key):
+    """An inertia whose principal values are subnormal is zero inside the flushed cycle, as a
+    subnormal mass: refused, named."""
+    from odv.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=key.split(".")[1] + ": must be positive definite"):
+        load_scenario("E2", [f"{key}=[1e-310, 1e-310, 1e-310]"])
+    load_scenario("E2", [f"{key}=[1e-300, 1e-300, 1e-300]"])

@@ -130,6 +130,10 @@ def spd(key: str, value: object) -> np.ndarray:
     M = symmetric(key, value)
     if np.linalg.eigvalsh(M).min() <= 0.0:
         raise ParameterError(key, "must be positive definite", value)
+    if np.linalg.eigvalsh(M).min() < sys.float_info.min:  # as positive(): 0 in the cycle
+        raise ParameterError(key, f"must be positive definite with normal numbers (its "
+                             f"principal values >= {sys.float_info.min:.3g}: a subnormal one "
+                             "is 0 in the control cycle)", value)
     return M
 
 
