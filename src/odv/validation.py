@@ -128,9 +128,10 @@ def symmetric(key: str, value: object, tol: float = 1e-9) -> np.ndarray:
 def spd(key: str, value: object) -> np.ndarray:
     """A symmetric positive-definite 3x3 matrix (a diagonal may be given as 3 numbers)."""
     M = symmetric(key, value)
-    if np.linalg.eigvalsh(M).min() <= 0.0:
+    smallest = np.linalg.eigvalsh(M).min()
+    if smallest <= 0.0:
         raise ParameterError(key, "must be positive definite", value)
-    if np.linalg.eigvalsh(M).min() < sys.float_info.min:  # as positive(): 0 in the cycle
+    if smallest < sys.float_info.min:  # as positive(): 0 in the cycle
         raise ParameterError(key, f"must be positive definite with normal numbers (its "
                              f"principal values >= {sys.float_info.min:.3g}: a subnormal one "
                              "is 0 in the control cycle)", value)
