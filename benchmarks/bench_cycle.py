@@ -81,6 +81,21 @@ def _at_rest_us(cycle, q0: np.ndarray, n: int) -> float:
     return float(np.median(_time_cycle(cycle, [q0], [qd0], [F0], n)))
 
 
+def _cache_versions(cache_dir: str) -> dict[str, int]:
+    """The number of compiled versions of each kernel numba stored in ``cache_dir`` (its
+    index files): more than one means a call site made numba compile the kernel again (a
+    constant argument, a read-only array)."""
+    import pickle
+
+    out = {}
+    for f in Path(cache_dir).rglob("*.nbi"):
+        with f.open("rb") as fh:
+            pickle.load(fh)  # numba's version stamp
+            _, overloads = pickle.loads(fh.read())
+        out[f.name.split("-")[0]] = len(overloads)
+    return out
+
+
 def _startup(cache_dir: str) -> tuple[float, float]:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     out = subprocess.run([sys.executable, "-c", _STARTUP], env=env, capture_output=True,
@@ -162,7 +177,10 @@ def main() -> dict:
     with tempfile.TemporaryDirectory() as cache:
         imp_cold, compile_s = _startup(cache)  # empty cache: numba compiles and stores
         imp_warm, load_s = _startup(cache)  # second process: loads the cached machine code
-    out.update(startup_compile_s=compile_s, startup_cache_load_s=load_s, import_s=imp_warm)
+        versions = _cache_versions(cache)
+    out.update(startup_compile_s=compile_s, startup_cache_load_s=load_s, import_s=imp_warm,
+               compiled_kernels=len(versions), compiled_versions=sum(versions.values()),
+               kernels_compiled_more_than_once={k: v for k, v in versions.items() if v > 1})
     sc, arm = out["scara"], out["panda (7 joints)"]
     out["meets_target"] = {"scara": sc["median_us"] <= 2.0,
                            "arm": arm["median_us"] <= 10.0 and arm["p99.9_us"] <= 50.0}
@@ -179,7 +197,9 @@ def main() -> dict:
           f"; 7-joint median <= 10 us and p99.9 <= 50 us: "
           f"{'met' if out['meets_target']['arm'] else 'NOT met'}")
     print(f"start-up: compile everything (empty cache) {compile_s:.1f} s, cache load "
-          f"{load_s:.2f} s (+ import {imp_warm:.2f} s)")
+          f"{load_s:.2f} s (+ import {imp_warm:.2f} s); {out['compiled_versions']} compiled "
+          f"versions of {out['compiled_kernels']} kernels, compiled more than once: "
+          f"{out['kernels_compiled_more_than_once'] or 'none'}")
     path = Path("results/bench/cycle.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")

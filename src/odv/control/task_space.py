@@ -447,19 +447,25 @@ def _dls_factor(P, S, RW, oJ, n, r, basis, js, am):
         _gram_factor(S, js, am, n, r, lam2)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
     """The controller stage for the robot's interface: the torque law (controller_step) or
-    the joint targets of the position interface (targets_step); same arguments."""
-    # offsets and flag passed on as run-time values: numba compiles a kernel once more for
-    # each set of constants its call sites pass, and these two are odv's largest (7-10 s)
+    the joint targets of the position interface (targets_step); same arguments.
+
+    Offsets and flag go on to the compiled body as run-time values: numba compiles a kernel
+    once more for each set of constants its call sites pass, and these are odv's largest."""
     i64 = np.int64
-    qo_, qdo_, po_, Ro_, Vo_ = i64(qo), i64(qdo), i64(po), i64(Ro), i64(Vo)
+    _command_step(P, S, RW, RI, q, i64(qo), qd, i64(qdo), X, i64(po), i64(Ro), i64(Vo),
+                  i64(Ao), F, i64(fo), np.bool_(use_F))
+
+
+@njit(cache=True, error_model="numpy")
+def _command_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F):
+    """:func:`command_step`'s body, compiled once for every call site."""
     if P[P_IFACE] != 0.0:
-        targets_step(P, S, RW, RI, q, qo_, qd, qdo_, X, po_, Ro_, Vo_)
+        targets_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo)
     else:
-        controller_step(P, S, RW, RI, q, qo_, qd, qdo_, X, po_, Ro_, Vo_, i64(Ao), F, i64(fo),
-                        np.bool_(use_F))
+        controller_step(P, S, RW, RI, q, qo, qd, qdo, X, po, Ro, Vo, Ao, F, fo, use_F)
 
 
 @njit(cache=True, error_model="numpy")
@@ -604,8 +610,15 @@ def _saturate(P, S, tmax, tcmd, tau, n):
         S[S_NONFINITE_COUNT] += 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def controller_fallback(P, S, RW, RI, qd, qdo, qd_ok):
+    """The safe output for a cycle whose inputs are unusable (counted): :func:`_fallback`
+    with run-time arguments (one compiled body for every call site)."""
+    _fallback(P, S, RW, RI, qd, np.int64(qdo), np.bool_(qd_ok))
+
+
+@njit(cache=True, error_model="numpy")
+def _fallback(P, S, RW, RI, qd, qdo, qd_ok):
     """The safe output for a cycle whose inputs are unusable (counted): "hold" repeats the
     last good torque; "damp" gives gravity compensation at the last good configuration (the
     caller evaluated the robot there at rest into RW) minus nan_damping diag(M) qd, or that

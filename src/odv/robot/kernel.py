@@ -43,9 +43,18 @@ def layout(n: int, nv: int) -> tuple[list[int], int]:
     return offsets, o
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def robot_eval(RI, RW, q, qo, qd, qdo):
-    """E's pose, twist, J, J_dot qd, M and c at the joint state (q[qo:qo+n], qd[qdo:qdo+n])."""
+    """E's pose, twist, J, J_dot qd, M and c at the joint state (q[qo:qo+n], qd[qdo:qdo+n]).
+
+    The offsets go on to the compiled body as run-time values (numba compiles a kernel once
+    more for each set of constants its call sites pass)."""
+    _robot_eval(RI, RW, q, np.int64(qo), qd, np.int64(qdo))
+
+
+@njit(cache=True, error_model="numpy")
+def _robot_eval(RI, RW, q, qo, qd, qdo):
+    """:func:`robot_eval`'s body, compiled once for every call site."""
     n, nv = RI[I_N], RI[I_NV]
     m, d = RI[A_M], RI[A_D]
     qpos = f64_array(RI[A_QPOS], RI[I_NQ])

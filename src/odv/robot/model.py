@@ -237,6 +237,9 @@ class RobotModel:
         n = self.n
         qa = float_array("q", q, (n,))
         qda = np.zeros(n) if qd is None else float_array("qd", qd, (n,))
+        # writable: to numba a read-only array is another type, another compiled version
+        qa = qa if qa.flags.writeable else qa.copy()
+        qda = qda if qda.flags.writeable else qda.copy()
         RK.robot_eval(self.RI, self.RW, qa, 0, qda, 0)
         W, o = self.RW, self.RI
         J = W[o[RK.I_J]:o[RK.I_J] + 6 * n].reshape(6, n).copy()

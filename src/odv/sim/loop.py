@@ -178,8 +178,9 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_b
             ccall(IP[I_STEP1], (m, d))
         if servo:  # the robot's own inner loop, on the state mj_step1 evaluated
             _servo(IP, FP, PS, qpos, qvel, qfrc_bias, ctrl, (IP[I_SUBSTEPS] - s) * h)
-        _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, True,
-                        not skip)
+        # flags of one type (not constants): one compiled version for both calls
+        _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6,
+                        np.bool_(True), not skip)
         # the interaction port: the grip wrench [f; n] (OS_F, in O) on H's twist [w; v]
         # (vel6, world axes) over the substep, i.e. the energy the hand puts in (true)
         power = 0.0
@@ -189,7 +190,8 @@ def plant_period(IP, FP, PS, OP, OS, FTP, FTS, noise, EP, ES, qpos, qvel, qfrc_b
         ccall(IP[I_STEP2], (m, d))
         PS[PS_TIME] += h
     ccall(IP[I_STEP1], (m, d))
-    _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, False, True)
+    _apply_operator(IP, PS, OP, OS, site_xpos, site_xmat, xipos, xfrc, vel6, np.bool_(False),
+                    np.bool_(True))
     ccall(IP[I_FWDSKIP], (m, d, np.int32(2), np.int32(0)))  # mjSTAGE_VEL, no sensor skip
     PS[PS_FIRST_SKIP] = 1.0
     for i in range(n):

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
+from odv.arrays import float_array
 from odv.errors import ParameterError
 from odv.sim import kernels as K
 from odv.spatial.rotation import so3_exp, so3_log
@@ -278,9 +279,22 @@ class Operator:
                 i[K.I_R:K.I_R + 9].reshape(3, 3), i[K.I_W:K.I_W + 3], i[K.I_DW:K.I_DW + 3])
 
     # ------------------------------------------------------------------ step
+    @staticmethod
+    def _pose(p_OH: ArrayLike, R_OH: ArrayLike) -> tuple[Array, Array]:
+        """H's pose as the kernels read it, p (3) and R row-major (9; ``R_OH`` may be 3x3):
+        shapes checked, and own writable copies, so that the kernels have one compiled
+        version."""
+        try:
+            R = np.array(R_OH, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError("R_OH", "must be numeric", R_OH) from None
+        if R.shape not in ((3, 3), (9,)):
+            raise ParameterError("R_OH", f"must have shape (3, 3) or (9,), has shape {R.shape}")
+        return float_array("p_OH", p_OH, (3,)).copy(), R.reshape(9)
+
     def _twist(self, v_OH_O: ArrayLike, w_OH_O: ArrayLike) -> Array:
-        self._vel6[:3] = w_OH_O
-        self._vel6[3:] = v_OH_O
+        self._vel6[:3] = float_array("w_OH_O", w_OH_O, (3,))
+        self._vel6[3:] = float_array("v_OH_O", v_OH_O, (3,))
         return self._vel6
 
     def wrench(self, p_OH: ArrayLike, R_OH: ArrayLike, v_OH_O: ArrayLike,
@@ -291,15 +305,13 @@ class Operator:
         velocity and angular velocity in O. Returns a view of the block's state (copy it to
         keep it).
         """
-        K.operator_wrench(self.P, self.S, np.asarray(p_OH, dtype=float),
-                          np.ascontiguousarray(R_OH, dtype=float).reshape(-1), 0,
+        K.operator_wrench(self.P, self.S, *self._pose(p_OH, R_OH), 0,
                           self._twist(v_OH_O, w_OH_O))
         return self.S[K.OS_F:K.OS_F + 6]
 
     def step(self, p_OH: ArrayLike, R_OH: ArrayLike, v_OH_O: ArrayLike,
              w_OH_O: ArrayLike) -> Array:
         """:meth:`wrench` at the current state, then advance the hand by ``dt``."""
-        K.operator_step(self.P, self.S, np.asarray(p_OH, dtype=float),
-                        np.ascontiguousarray(R_OH, dtype=float).reshape(-1), 0,
+        K.operator_step(self.P, self.S, *self._pose(p_OH, R_OH), 0,
                         self._twist(v_OH_O, w_OH_O))
         return self.S[K.OS_F:K.OS_F + 6]

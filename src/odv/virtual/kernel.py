@@ -341,7 +341,7 @@ def _accelerations(P, S):
     rates land in S_K, the first RK4 stage of the next step, which only has to apply its
     wrench to the terms at S_T (the rates are affine in the wrench)."""
     sin_last = S[S_SIN_LAST]
-    _deriv(P, S, S, S_Y, 0.0, S, S_K)
+    _deriv(P, S, S, np.int64(S_Y), 0.0, S, np.int64(S_K))  # offsets as in _vim_step's calls
     S[S_SIN_LAST] = sin_last
     for i in range(3):
         S[S_ACC + i] = S[S_K + 7 + i]
@@ -371,7 +371,8 @@ def _vim_step(P, S, F, fo):
     for i in range(6):
         S[S_F + i] = F[fo + i]
     h = P[P_H]
-    y, k, yt = S_Y, S_K, S_YT
+    # run-time offsets: _deriv is then compiled once, not once per constant a call passes
+    y, k, yt = np.int64(S_Y), np.int64(S_K), np.int64(S_YT)
     S[S_SIN_LAST] = 1.0
     for sub in range(int(P[P_SUBSTEPS])):
         if sub == 0 and S[S_K1_READY] != 0.0:  # the state's terms are those of the last
