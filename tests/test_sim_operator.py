@@ -247,3 +247,30 @@ def test_bad_operator_params_name_the_field(kw, key):
     with pytest.raises(ParameterError) as err:
         OperatorParams(**kw)
     assert err.value.key == key
+
+
+@pytest.mark.parametrize(("args", "name"), [
+    ((np.zeros(2), np.eye(3), np.zeros(3), np.zeros(3)), "p_OH"),
+    ((np.zeros(3), np.eye(2), np.zeros(3), np.zeros(3)), "R_OH"),
+    ((np.zeros(3), np.zeros(8), np.zeros(3), np.zeros(3)), "R_OH"),
+    ((np.zeros(3), np.eye(3), np.zeros(2), np.zeros(3)), "v_OH_O"),
+    ((np.zeros(3), np.eye(3), np.zeros(3), np.zeros(4)), "w_OH_O"),
+    (("a", np.eye(3), np.zeros(3), np.zeros(3)), "p_OH"),
+])
+def test_a_pose_or_twist_of_the_wrong_shape_is_refused_before_the_kernels_read_it(args, name):
+    op = Operator(OperatorParams(waypoints=((0.8, 0.2, 0.0, 0.0),)), DT)
+    op.reset(np.zeros(3), np.eye(3))
+    for call in (op.wrench, op.step):
+        with pytest.raises(ValueError, match=name):
+            call(*args)
+
+
+def test_the_pose_may_be_a_row_major_9_vector_and_read_only():
+    a = Operator(OperatorParams(waypoints=((0.8, 0.2, 0.0, 0.0),)), DT)
+    b = Operator(OperatorParams(waypoints=((0.8, 0.2, 0.0, 0.0),)), DT)
+    for op in (a, b):
+        op.reset(np.zeros(3), np.eye(3))
+    p, R = np.array([0.01, -0.02, 0.03]), _R_H(0.1)
+    p.setflags(write=False)
+    np.testing.assert_array_equal(a.step(p, R.ravel(), np.zeros(3), np.zeros(3)),
+                                  b.step(p.copy(), R, np.zeros(3), np.zeros(3)))
