@@ -16,6 +16,7 @@ import hashlib
 import os
 import pickle
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -192,37 +193,53 @@ def check_cache() -> list[Path]:
 
 def warm_up(progress: Callable[[str, float], None] | None = None) -> float:
     """Compile (or load from the cache) every kernel of a simulated run on the SCARA and on
-    a 7-joint arm: the control cycle and its stages, the closed loop, the ideal object, the
-    stability verdict's filter.
+    a 7-joint arm: the control cycle and its stages, the closed loop, the stability
+    verdict's filter, the ideal object; ``progress(label, fraction)`` before each.
     Returns the wall time (s)."""
-    import numpy as np
-
-    from odv.experiments.runner import make_cycle, run_scenario, simulate_ideal
+    from odv.experiments.runner import simulate_ideal
     from odv.experiments.scenario import load_scenario
-    from odv.experiments.stability import verdict
 
     t0 = time.perf_counter()
-    steps = [("SCARA run", "E2"), ("7-joint arm run", "panda_mass")]
-    for i, (label, name) in enumerate(steps):
+    steps: list[tuple[str, Callable[..., object], object]] = []
+    for label, name in (("SCARA", "E2"), ("7-joint arm", "panda_mass")):
+        sc = load_scenario(name, ["run.duration=0.01"])
+        steps += [(f"{label}: control cycle", _cycle_calls, sc),  # the most of it
+                  (f"{label}: closed loop and stability verdict", _verdict_of_run, sc),
+                  (f"{label}: ideal object", simulate_ideal, sc)]
+    for i, (label, call, arg) in enumerate(steps):
         if progress:
             progress(label, i / len(steps))
-        sc = load_scenario(name, ["run.duration=0.01"])
-        verdict(run_scenario(sc))  # its high-pass filter (odv.experiments.zero_phase)
-        simulate_ideal(sc, 0.01)
-        cyc = make_cycle(sc)
-        q = cyc.robot.model.key("home").qpos[cyc.robot.qadr].copy()
-        cyc.reset(q, np.zeros(6))
-        qd, F = np.zeros(cyc.robot.n), np.zeros(6)
-        cyc.step(q, qd, F)
-        cyc.observe(q, qd, F)
-        cyc.advance()
-        cyc.control(q, qd)
-        cyc.hold(qd)
-        cyc.sample_ok(q, qd, F)
-        cyc.controller.step(q, qd, cyc.p_ref, cyc.R_ref, cyc.V_ref, cyc.A_ref)
+        call(arg)
     if progress:
         progress("done", 1.0)
     return time.perf_counter() - t0
+
+
+def _cycle_calls(sc) -> None:  # noqa: ANN001 - an odv.experiments Scenario
+    """Every entry of the control cycle a driver or a supervisor calls from Python."""
+    import numpy as np
+
+    from odv.experiments.runner import make_cycle
+
+    cyc = make_cycle(sc)
+    q = cyc.robot.model.key("home").qpos[cyc.robot.qadr].copy()
+    cyc.reset(q, np.zeros(6))  # compiles the whole cycle (its one entry)
+    qd, F = np.zeros(cyc.robot.n), np.zeros(6)
+    cyc.step(q, qd, F)
+    cyc.observe(q, qd, F)
+    cyc.advance()
+    cyc.control(q, qd)
+    cyc.hold(qd)
+    cyc.sample_ok(q, qd, F)
+    cyc.controller.step(q, qd, cyc.p_ref, cyc.R_ref, cyc.V_ref, cyc.A_ref)
+
+
+def _verdict_of_run(sc) -> None:  # noqa: ANN001 - an odv.experiments Scenario
+    """The closed loop, and the stability verdict of its log (its high-pass filter)."""
+    from odv.experiments.runner import run_scenario
+    from odv.experiments.stability import verdict
+
+    verdict(run_scenario(sc))
 
 
 def byte_compile() -> bool:
@@ -239,14 +256,33 @@ def main() -> int:  # odv compile
     check_cache()
     byte_compile()
     t0 = time.perf_counter()
+    now = ["starting", 0.0]  # the step running and the fraction done
+    lock = threading.Lock()
+    done = threading.Event()
+
+    def line() -> None:
+        with lock:
+            print(f"\rcompiling odv's kernels: {now[0]} ({now[1]:.0%}, "
+                  f"{time.perf_counter() - t0:.0f} s)          ", end="", file=sys.stderr,
+                  flush=True)
 
     def show(label: str, frac: float) -> None:
-        print(f"\rcompiling odv's kernels: {label} ({frac:.0%}, {time.perf_counter() - t0:.0f} s)"
-              "          ", end="", file=sys.stderr, flush=True)
+        now[:] = [label, frac]
+        line()
 
-    seconds = warm_up(show)
-    print(f"\rcompiled odv's kernels in {seconds:.1f} s (cached for the next runs)          ",
-          file=sys.stderr)
+    def tick() -> None:  # a step compiles for up to a minute: the seconds keep counting
+        while not done.wait(1.0):
+            line()
+
+    if sys.stderr.isatty():
+        threading.Thread(target=tick, daemon=True).start()
+    try:
+        seconds = warm_up(show)
+    finally:
+        done.set()
+    with lock:
+        print(f"\rcompiled odv's kernels in {seconds:.1f} s (cached for the next runs)"
+              "          ", file=sys.stderr)
     return 0
 
 
