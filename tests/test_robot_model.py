@@ -138,3 +138,20 @@ def test_a_joint_with_two_motors_is_refused(tmp_path):
     path.write_text(xml)
     with pytest.raises(ParameterError, match="one motor only"):
         RobotModel(str(path))
+
+
+def test_models_of_one_file_are_independent_and_follow_the_file(tmp_path):
+    """A process compiles a file once and hands out copies: each model is its own (setting
+    one's object leaves the other's dynamics alone), and an edited file is compiled again."""
+    q = np.array([0.1, 1.2, 0.9])
+    a, b = RobotModel("scara"), RobotModel("scara")
+    M_b = b.evaluate(q).M
+    a.set_object_inertial("object", 5.0, [0.0, 0.0, 0.3], 0.02 * np.eye(3))
+    assert not np.allclose(a.evaluate(q).M, M_b)
+    np.testing.assert_array_equal(RobotModel("scara").evaluate(q).M, M_b)
+    path = tmp_path / "scara.xml"
+    text = open(model_path("scara")).read()
+    path.write_text(text)
+    mass = RobotModel(str(path)).model.body_mass.sum()
+    path.write_text(text.replace('mass="', 'mass="1', 1))  # the first body 10x+ heavier
+    assert RobotModel(str(path)).model.body_mass.sum() > mass + 1.0

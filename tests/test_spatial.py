@@ -147,6 +147,16 @@ def test_quaternion_round_trip(R):
     np.testing.assert_allclose(R_from_quat(q), R, atol=1e-10)
 
 
+@given(rotation, st.sampled_from([0.0, 1e-9, 1e-3]), st.integers(0, 2**32 - 1))
+def test_the_quaternion_of_one_matrix_is_that_of_a_stack_of_it_to_the_bit(R, noise, seed):
+    """One matrix takes a scalar path (a run's set-up converts hundreds): the same numbers
+    as the stacked form, also off-orthonormal and at the ties of Shepperd's choice."""
+    R = R + noise * np.random.default_rng(seed).standard_normal((3, 3))
+    for M in (R, np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])):
+        np.testing.assert_array_equal(quat_from_R(M), quat_from_R(np.stack([M, M]))[0])
+    assert np.isnan(quat_from_R(np.full((3, 3), np.nan))).all()
+
+
 def test_functions_broadcast_over_samples():
     rng = np.random.default_rng(0)
     ang = rng.uniform(0.2, 2.9, size=(5, 3))

@@ -18,6 +18,8 @@ site E is on the body that carries the held object (by default the body of site 
 
 from __future__ import annotations
 
+import copy
+import os
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -267,7 +269,23 @@ class RobotModel:
         return B
 
 
+#: the models _load_mjcf compiled in this process, by file (path, modification time, size)
+#: and options: a sweep or odv reproduce builds the same few models hundreds of times
+_COMPILED: dict[tuple[str, int, int, bool, str], mujoco.MjModel] = {}
+
+
 def _load_mjcf(path: str, geometry: bool, site: str) -> mujoco.MjModel:
+    """:func:`_compile_mjcf`'s model, a copy of the one compiled before in this process when
+    the file has not changed since (an MJCF's included files are not checked)."""
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size, geometry, site)
+    m = _COMPILED.get(key)
+    if m is None:
+        m = _COMPILED[key] = _compile_mjcf(path, geometry, site)
+    return copy.copy(m)  # its own: RobotModel.set_object_inertial writes it
+
+
+def _compile_mjcf(path: str, geometry: bool, site: str) -> mujoco.MjModel:
     """The MJCF compiled, with its geoms, or without them (and without the contact pairs and
     sensors that may name them) when no body's inertial comes from its geoms, and then also
     without the sites other than ``site`` and the mocap bodies (fixed in the world, not part

@@ -109,8 +109,11 @@ def so3_log(R: ArrayLike) -> Array:
 
 
 def quat_from_R(R: ArrayLike) -> Array:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method), or of
+    each of a stack of them."""
     R = np.asarray(R, dtype=float)
+    if R.shape == (3, 3) and np.isfinite(R).all():
+        return _quat_from_one_R(R)
     tr = np.trace(R, axis1=-2, axis2=-1)
     cands = np.stack(
         [
@@ -130,6 +133,27 @@ def quat_from_R(R: ArrayLike) -> Array:
     q = np.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def _quat_from_one_R(R: Array) -> Array:
+    """quat_from_R of one finite matrix in scalar arithmetic: the same operations in the same
+    order, so the same numbers, about 30 times faster than the stacked form (a run's set-up
+    converts a few hundred rotations)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    tr = r00 + r11 + r22
+    diag = (tr, r00, r11, r22)
+    best = diag.index(max(diag))  # the first of equal ones, as np.argmax
+    if best == 0:
+        q = (1 + tr, r21 - r12, r02 - r20, r10 - r01)
+    elif best == 1:
+        q = (r21 - r12, 1 + 2 * r00 - tr, r01 + r10, r02 + r20)
+    elif best == 2:
+        q = (r02 - r20, r01 + r10, 1 + 2 * r11 - tr, r12 + r21)
+    else:
+        q = (r10 - r01, r02 + r20, r12 + r21, 1 + 2 * r22 - tr)
+    a = np.array(q)
+    a /= np.linalg.norm(a, axis=-1, keepdims=True)
+    return -a if a[0] < 0.0 else a
 
 
 def R_from_quat(quat_wxyz: ArrayLike) -> Array:
