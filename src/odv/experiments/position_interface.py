@@ -30,8 +30,9 @@ E5_SCENARIOS = ("E3_lift", "E5_position")
 #: the virtual boxes (kg) of the comparison: the scenarios' own 1 kg box
 E5_MASSES = (1.0,)
 #: the mass sweep (kg) and its conditions: (Q bandwidth in Hz, position servo's bandwidth in
-#: Hz, the scenarios, the control period in s), None: the scenarios' own (Table III's 10 Hz
-#: Q, the 20 Hz servo, 1 ms); 2 ms is a UR's servo interface's period (500 Hz)
+#: Hz, the scenarios, the control period in s), None: the scenarios' own (the 15 Hz Q of
+#: E3_lift's bandwidth study, the 20 Hz servo, 1 ms); 2 ms is a UR's servo interface's
+#: period (500 Hz)
 E5_SWEEP_MASSES = (1.0, 2.0, 3.0, 4.0, 6.0)
 E5_SWEEP = ((None, None, E5_SCENARIOS, None), (25.0, None, E5_SCENARIOS, None),
             (25.0, 40.0, ("E5_position",), None), (25.0, None, ("E5_position",), 0.002))
