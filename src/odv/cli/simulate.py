@@ -12,12 +12,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate",
         help="run one closed-loop scenario (MuJoCo arm, sensors, operator, controller)",
         description=(
-            "Run a scenario file (or a built-in name: E1, E2, panda_mass) and write DIR/log.csv "
+            "Run a scenario file (or a built-in name: E1, E2, E1_3D, E2_3D, E3_lift, E4_beam, "
+            "E5_position, panda_mass, fr3_mass) and write DIR/log.csv "
             "(columns "
             "and units in docs/experiments.md), DIR/metrics.json and the figures."
         ),
     )
-    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, panda_mass)")
+    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, E1_3D, "
+                                     "E3_lift, ...: an unknown name lists them)")
     add_set_flag(p, example="sensor.delay_samples=5 or observer.method='\"easy\"'")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default results/<scenario name>)")

@@ -21,7 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "DIR/metrics.json when --out is given."
         ),
     )
-    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, panda_mass)")
+    p.add_argument("scenario", help="scenario TOML file or built-in name (E1, E2, E1_3D, "
+                                     "E3_lift, ...: an unknown name lists them)")
     add_set_flag(p)
     p.add_argument("--seconds", type=float, default=None, metavar="S",
                    help="close after S s of simulated time (default: when the window closes)")

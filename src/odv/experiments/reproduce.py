@@ -158,9 +158,11 @@ def sweeps_markdown(maps: list[Path], out: Path) -> str:
     from odv.experiments.stability import criterion_text
 
     lines = ["", "## The E1 studies as sweeps", "",
-             "The two E1 studies above are the sweep specs `delay_mass` and `e1_easy_vs_dob` "
-             "shipped with odv (`odv sweep NAME --plot` reruns one; docs/sweeps.md), one row "
-             "per run in `sweeps/NAME/points/*.parquet`. Left: the share of runs called "
+             "The sweep specs `delay_mass` and `e1_easy_vs_dob` shipped with odv run the "
+             "grids of the E1 studies above in 3 s runs (`e1_easy_vs_dob` at 5 samples of "
+             "sensor delay; the studies' tables: 10 s runs; `odv sweep NAME --plot` reruns "
+             "one; docs/sweeps.md), one row per run in `sweeps/NAME/points/*.parquet`. "
+             "Left: the share of runs called "
              "unstable; right: the rendering's fidelity (the operator's hand path against the "
              "ideal virtual object's, normalised) over the stable runs. " + criterion_text(),
              ""]
@@ -507,7 +509,7 @@ def report_markdown(one_dof: dict, runs: dict, study: dict, feat_rows: list,
         "## 1-DOF analysis (Sec. III-A)",
         "",
         *figure("one_dof/fig7_md15.png", "Fig. 7: Bode plots of the designed V, the easy "
-                "loop V_easy and the DOB loop V_DOB for m_d = 15 kg (rod m = 1.12 kg)."),
+                "loop V_easy and the DOB loop V_DOB for m_d = 15 kg (m = 20 kg, Table I)."),
         *figure("one_dof/fig8_md1.png", "Fig. 8: the same for m_d = 1 kg: the easy loop's "
                 "resonance, the DOB loop on the design."),
         *figure("one_dof/stability_map.png", "Stability map: the virtual masses for which each "
