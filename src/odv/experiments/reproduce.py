@@ -490,7 +490,8 @@ def report_markdown(one_dof: dict, runs: dict, study: dict, feat_rows: list,
         f"{e1['estimate']['fz']['nrms_vs_filtered']:.3f} and "
         f"{e1e['estimate']['fz']['nrms_vs_filtered']:.3f}) | yes |",
         f"| IV-B | E1: the easy implementation became unstable on the real robot | "
-        f"{study['duration_s']:g} s runs, verdict = bounded and no sustained oscillation. "
+        f"{study['duration_s']:g} s runs, verdict = bounded, no sustained and no growing "
+        "oscillation. "
         f"Sensor delay 0-{max_delay:g} ms, easy estimate unstable: {onset(easy_rows, 'easy')}. "
         f"DOB: {onset(easy_rows, 'dob')}. Other Q / controller bandwidths at m_d = 15 kg: "
         f"{len(cond_bad)} of {len(cond_rows)} runs unstable. Testbed mechanisms with the "
