@@ -159,9 +159,10 @@ def sweeps_markdown(maps: list[Path], out: Path) -> str:
 
     lines = ["", "## The E1 studies as sweeps", "",
              "The sweep specs `delay_mass` and `e1_easy_vs_dob` shipped with odv run the "
-             "grids of the E1 studies above in 3 s runs (`e1_easy_vs_dob` at 5 samples of "
-             "sensor delay; the studies' tables: 10 s runs; `odv sweep NAME --plot` reruns "
-             "one; docs/sweeps.md), one row per run in `sweeps/NAME/points/*.parquet`. "
+             "grids of the E1 studies above in shorter runs (the `run.duration` of each "
+             "`sweeps/NAME/sweep.json`'s `set`; `e1_easy_vs_dob` at one sensor delay; "
+             "`odv sweep NAME --plot` reruns one; docs/sweeps.md), one row per run in "
+             "`sweeps/NAME/points/*.parquet`. "
              "Left: the share of runs called "
              "unstable; right: the rendering's fidelity (the operator's hand path against the "
              "ideal virtual object's, normalised) over the stable runs. " + criterion_text(),
