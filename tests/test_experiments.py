@@ -145,3 +145,14 @@ def test_supervised_run_reports_an_injected_fault_in_the_metrics():
     assert m["supervisor"]["final_mode"] == "normal"  # recovered after the burst
     assert np.all(np.isfinite(res.log.group("tau1", 3)))
     assert sum(res.warnings.values()) == 0
+
+
+def test_the_layout_figure_command_draws_and_its_help_writes_nothing(tmp_path, monkeypatch):
+    from odv.experiments.layout_figure import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0 and not list(tmp_path.iterdir())  # no '--help.png'
+    assert main([str(tmp_path / "layout.png")]) == 0
+    assert (tmp_path / "layout.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,11 +1,13 @@
 """Top view (X_O-Y_O plane) of the testbed at q0: links, E, B, H, G = C, the rod, the disc.
 
 Positions are read from the MJCF model (sites E, B, H, G) so the figure shows what is
-simulated. ``python -m odv.sim.layout_figure docs/figures/layout.png`` regenerates it.
+simulated. ``python -m odv.experiments.layout_figure [PATH]`` regenerates it (default
+``docs/figures/layout.png``).
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -93,5 +95,16 @@ def draw_layout(path: str | Path, q0: tuple[float, float, float] = Q0) -> Path:
     return out
 
 
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m odv.experiments.layout_figure",
+        description="Draw the SCARA testbed's layout (top view at q0) from its MJCF model.")
+    parser.add_argument("path", nargs="?", default="docs/figures/layout.png",
+                        help="the image to write (PNG, SVG, ...; default %(default)s)")
+    args = parser.parse_args(argv)
+    print(f"wrote {draw_layout(args.path)}")
+    return 0
+
+
 if __name__ == "__main__":  # pragma: no cover
-    draw_layout(sys.argv[1] if len(sys.argv) > 1 else "docs/figures/layout.png")
+    sys.exit(main())
