@@ -336,3 +336,39 @@ def test_a_damaged_results_directory_is_refused_before_any_run(tmp_path, capsys)
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and expect in err and "\n" not in err, err
         assert sorted(out.rglob("*")) == before
+
+
+def test_a_3d_sweep_keeps_every_rendered_component_and_the_orientation_metrics(tmp_path):
+    """An arm in 3-D renders all six components: a sweep may keep each, the magnitudes and
+    the orientation's figures, as the run's metrics.json has them; the SCARA's fx is empty."""
+    from odv.experiments.metrics import compute_metrics
+    from odv.experiments.runner import run_scenario, simulate_ideal
+    from odv.experiments.scenario import load_scenario
+
+    keep = ["estimate.fx.nrms_raw", "estimate.nz.rms_truth", "estimate_norm.force.rms_truth",
+            "tracking.orientation_rms_rad", "fidelity.orientation_nrms"]
+    text = f"""
+name = "arm"
+scenario = "E2_3D"
+set = ["run.duration=0.3", "sensor.seed=7"]
+metrics = {json.dumps(keep)}
+
+[[parameters]]
+key = "observer.method"
+values = ["dob"]
+"""
+    run_sweep(load_spec(_spec(tmp_path, text)), tmp_path / "arm", serial=True)
+    (row,) = read_points(tmp_path / "arm").to_pylist()
+    sc = load_scenario("E2_3D", ["run.duration=0.3", "sensor.seed=7"])
+    res = run_scenario(sc)
+    m = compute_metrics(res, simulate_ideal(sc))
+    for name in keep:
+        group, *rest = name.split(".")
+        node = m[group]
+        for part in rest:
+            node = node[part]
+        assert row[name] == pytest.approx(node, rel=1e-12) and math.isfinite(row[name])
+    scara = text.replace('"E2_3D"', '"E1"').replace('"arm"', '"scara"')
+    run_sweep(load_spec(_spec(tmp_path, scara, "scara.toml")), tmp_path / "scara", serial=True)
+    (row,) = read_points(tmp_path / "scara").to_pylist()
+    assert row["estimate.fx.nrms_raw"] is None and row["estimate.nz.rms_truth"] is None

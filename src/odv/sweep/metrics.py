@@ -14,19 +14,29 @@ from odv.experiments.stability import Verdict, verdict
 
 #: name -> (type, unit): "float", "int", "str" or "floats" (a list, one per joint)
 METRICS: dict[str, tuple[str, str]] = {
-    **{f"estimate.{c}.{k}": ("float", u) for c in ("fy", "fz", "nx")
+    # each rendered component of the estimate (the SCARA renders fy, fz, nx; an arm in 3-D
+    # all six) and, in 3-D, the force's and the torque's magnitudes
+    **{f"estimate.{c}.{k}": ("float", u) for c in ("fx", "fy", "fz", "nx", "ny", "nz")
        for k, u in (("nrms_raw", "1"), ("nrms_vs_filtered", "1"),
-                    ("rms_truth", "N m" if c == "nx" else "N"))},
+                    ("rms_truth", "N m" if c[0] == "n" else "N"))},
+    **{f"estimate_norm.{c}.{k}": ("float", u) for c in ("force", "torque")
+       for k, u in (("nrms_raw", "1"), ("nrms_vs_filtered", "1"),
+                    ("rms_truth", "N m" if c == "torque" else "N"))},
     "tracking.position_rms_m": ("float", "m"),
     "tracking.position_max_m": ("float", "m"),
     "tracking.heading_rms_rad": ("float", "rad"),
     "tracking.heading_max_rad": ("float", "rad"),
+    "tracking.orientation_rms_rad": ("float", "rad"),
+    "tracking.orientation_max_rad": ("float", "rad"),
     "fidelity.hand_path_rms_m": ("float", "m"),
     "fidelity.hand_path_nrms": ("float", "1"),
     "fidelity.heading_rms_rad": ("float", "rad"),
     "fidelity.heading_nrms": ("float", "1"),
+    "fidelity.orientation_rms_rad": ("float", "rad"),
+    "fidelity.orientation_nrms": ("float", "1"),
     "fidelity.ideal_hand_excursion_rms_m": ("float", "m"),
     "fidelity.ideal_heading_excursion_rms_rad": ("float", "rad"),
+    "fidelity.ideal_orientation_excursion_rms_rad": ("float", "rad"),
     "stability.simulated_s": ("float", "s"),
     "stability.mujoco_warnings": ("int", "1"),
     "stability.vim_singular_steps": ("int", "1"),
@@ -35,7 +45,7 @@ METRICS: dict[str, tuple[str, str]] = {
         "bad_samples")},
     **{f"stability.verdict.{k}": ("float", u) for k, u in (
         ("torque_band_ratio", "1"), ("tracking_band_m", "m"), ("saturation_fraction", "1"),
-        ("port_power_W", "W"))},
+        ("port_power_W", "W"), ("growth_rate_per_s", "1/s"))},
     "torque.peak_abs_Nm": ("floats", "N m"),
 }
 
