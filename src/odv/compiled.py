@@ -278,6 +278,11 @@ def main() -> int:  # odv compile
         threading.Thread(target=tick, daemon=True).start()
     try:
         seconds = warm_up(show)
+    except BaseException:  # an interrupt, an error: its message on a line of its own
+        done.set()
+        with lock:
+            print(file=sys.stderr)
+        raise
     finally:
         done.set()
     with lock:
