@@ -151,14 +151,16 @@ def write_figures(out: Path, result: RunResult, ideal: IdealResult | None = None
 
 def metrics_table(rows: list[tuple[str, dict]]) -> str:
     """A markdown table of the main figures of merit, one row per labelled run: for the
-    planar SCARA the paper's components, for runs that render all six (a 6- or 7-joint arm)
-    the estimate's force and moment as vectors and the hand's orientation against the ideal
-    object's."""
+    planar SCARA the paper's components, for any other robot (all six components on a 6- or
+    7-joint arm, those its joints span on another) the estimate's force and moment as
+    vectors and the hand's orientation against the ideal object's."""
     nan = float("nan")
-    planar = not (rows and all("fx" in m["estimate"] for _, m in rows))
+    planar = bool(rows) and all(set(m["estimate"]) == {"fy", "fz", "nx"} for _, m in rows)
+    no_norm = {"nrms_vs_filtered": nan}
 
     def cells(m: dict) -> list[str]:
-        e, en, tr = m["estimate"], m["estimate_norm"], m["tracking"]
+        e, tr = m["estimate"], m["tracking"]
+        en = m.get("estimate_norm", {"force": no_norm, "torque": no_norm})
         fid = m.get("fidelity", {})
         if planar:
             return [f"{e['fz']['nrms_raw']:.3f}", f"{e['fz']['nrms_vs_filtered']:.3f}",

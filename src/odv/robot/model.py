@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from odv.arrays import float_array
 from odv.errors import ParameterError
 from odv.robot import kernel as RK
+from odv.robot.mjcf import adapt_arm
 from odv.robot.mujoco_c import KINEMATICS, function_address, no_log_file
 
 no_log_file()
@@ -100,16 +101,20 @@ class RobotModel:
             site = "E"
         else:
             try:
-                self.model = _load_mjcf(self.path, geometry, site)
+                self.model, site, chain = _load_mjcf(self.path, geometry, site)
             except ValueError as err:  # MuJoCo's parser: one line
+                if isinstance(err, ParameterError):
+                    raise
                 raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
                                      self.path) from None
+            joints = chain if joints is None else joints
         m = self.model
         self.data = mujoco.MjData(m)
         try:
             self.site_id = m.site(site).id
         except KeyError:
-            raise ParameterError("site", "no such site in the model", site) from None
+            raise ParameterError("site", "no such site, nor a body of that name (the flange)",
+                                 site) from None
         self.body_id = int(m.site_bodyid[self.site_id])
         motors = [a for a in range(m.nu)
                   if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)]
@@ -269,45 +274,61 @@ class RobotModel:
         return B
 
 
-#: the models _load_mjcf compiled in this process, by file (path, modification time, size)
-#: and options: a sweep or odv reproduce builds the same few models hundreds of times
-_COMPILED: dict[tuple[str, int, int, bool, str], mujoco.MjModel] = {}
+#: what _load_mjcf compiled in this process, by file (path, modification time, size) and
+#: options: a sweep or odv reproduce builds the same few models hundreds of times
+_COMPILED: dict[tuple[str, int, int, bool, str], _Loaded] = {}
 
 
-def _load_mjcf(path: str, geometry: bool, site: str) -> mujoco.MjModel:
+class _Loaded(NamedTuple):
+    model: mujoco.MjModel
+    site: str  #: the sensor's site: ``site``, or E on the flange body of that name
+    joints: tuple[str, ...] | None  #: the flange's chain (odv.robot.mjcf), or None
+
+
+def _load_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
     """:func:`_compile_mjcf`'s model, a copy of the one compiled before in this process when
     the file has not changed since (an MJCF's included files are not checked)."""
     st = os.stat(path)
     key = (path, st.st_mtime_ns, st.st_size, geometry, site)
-    m = _COMPILED.get(key)
-    if m is None:
-        m = _COMPILED[key] = _compile_mjcf(path, geometry, site)
-    return copy.copy(m)  # its own: RobotModel.set_object_inertial writes it
+    hit = _COMPILED.get(key)
+    if hit is None:
+        hit = _COMPILED[key] = _compile_mjcf(path, geometry, site)
+    return hit._replace(model=copy.copy(hit.model))  # its own: set_object_inertial writes it
 
 
-def _compile_mjcf(path: str, geometry: bool, site: str) -> mujoco.MjModel:
+def _arm_spec(path: str, site: str) -> tuple[mujoco.MjSpec, str, tuple[str, ...] | None]:
+    """The file's spec; with no site ``site`` but a body of that name, the body is the flange
+    and odv's conventions are added (odv.robot.mjcf): then the site is E and the joints are
+    the flange's chain."""
+    spec = mujoco.MjSpec.from_file(path)
+    if spec.site(site) is None and spec.body(site) is not None:
+        return spec, "E", adapt_arm(spec, site, path)
+    return spec, site, None
+
+
+def _compile_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
     """The MJCF compiled, with its geoms, or without them (and without the contact pairs and
     sensors that may name them) when no body's inertial comes from its geoms, and then also
     without the sites other than ``site`` and the mocap bodies (fixed in the world, not part
     of the arm: the SCARA's wall) that carry neither a body nor ``site``: mj_kinematics
     places each of them at every evaluation, and the robot model's M, c, J and E's pose are
     the same to the bit without them."""
-    spec = mujoco.MjSpec.from_file(path)
+    spec, site, joints = _arm_spec(path, site)
     mode = spec.compiler.inertiafromgeom
     from_geoms = mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or (
         mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
         and any(b.geoms and not b.explicitinertial for b in spec.bodies[1:]))
     if geometry or from_geoms:
-        return spec.compile()
+        return _Loaded(spec.compile(), site, joints)
     sites = [s for s in spec.sites if s.name != site]
     mocap = [b for b in spec.bodies[1:]
              if b.mocap and not b.bodies and all(s.name != site for s in b.sites)]
     for element in [*spec.geoms, *spec.pairs, *spec.sensors, *sites, *mocap]:
         spec.delete(element)
     try:
-        return spec.compile()
+        return _Loaded(spec.compile(), site, joints)
     except ValueError:  # something else names a geom or a site (a tendon's wrap, a site
-        return mujoco.MjModel.from_xml_path(path)  # actuator): the file as it is
+        return _Loaded(_arm_spec(path, site)[0].compile(), site, joints)  # actuator): all
 
 
 def _body_to_site(m: mujoco.MjModel, body: int, site: int) -> tuple[Array, Array]:

@@ -1,0 +1,104 @@
+"""Any MJCF arm as odv's kind of model: name its flange body, odv adds the rest.
+
+The arms researchers have come as MJCF files written for MuJoCo (a robot maker's, MuJoCo
+Menagerie's, a lab's own), driven by position servos, without a wrist sensor or a held
+object. Where such a file has no site named as the scenario's ``[robot] site`` but a body of
+that name, the body is the flange, and odv adds what its own model files carry (docs/robots.md),
+as it does for a URDF (odv.robot.urdf):
+
+* one torque motor per hinge or slide joint between the world and the flange (gear 1,
+  ``ctrlrange`` +-the joint's torque limit): an actuator that drove such a joint becomes that
+  motor; the limit is the joint's ``actuatorfrcrange``, else the actuator's ``forcerange``
+  (the smaller side, so that the range is symmetric), else the file is refused naming the
+  joint. The keyframes' controls of those motors are set to zero (a position target is not a
+  torque). Other actuators (a gripper's) are left as they are: they hold their targets;
+* the held object: a body ``object`` fixed to the flange at its origin, its frame the
+  flange's (= the sensor frame E), with the sites E, B, G, H and a placeholder inertial the
+  simulator overwrites;
+* the F/T sensor: MuJoCo ``force``/``torque`` sensors ``ft_force``/``ft_torque`` at site E.
+
+The controlled joints are then the chain's, in order from the world to the flange.
+"""
+
+from __future__ import annotations
+
+import mujoco
+
+from odv.errors import ParameterError
+
+__all__ = ["adapt_arm"]
+
+_ARM_JOINTS = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+
+
+def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
+    """Give ``spec`` odv's conventions with the body ``flange`` as the flange (module doc);
+    returns the controlled joints' names, from the world to the flange."""
+    body = spec.body(flange)
+    if body is None:
+        raise ParameterError("site", "no such site, nor a body of that name (the flange)",
+                             flange)
+    if body == spec.worldbody:
+        raise ParameterError("site", "the world is not a flange", flange)
+    if spec.body("object") is not None:
+        raise ParameterError("model", "has a body 'object' but no site E: add the site, or "
+                             "remove the body to name a flange", path)
+    chain: list[mujoco.MjsJoint] = []
+    b = body
+    while b is not None and b != spec.worldbody:
+        chain = [j for j in b.joints if j.type in _ARM_JOINTS] + chain
+        b = b.parent
+    if not chain:
+        raise ParameterError("site", "no hinge or slide joint between the world and the "
+                             "flange", flange)
+    names = tuple(j.name for j in chain)
+    if not all(names) or len(set(names)) != len(names):
+        raise ParameterError("model", "every joint to the flange needs a name of its own",
+                             path)
+    driving = {a.target: a for a in spec.actuators
+               if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target in names}
+    replaced = []
+    for j in chain:
+        limit = _torque_limit(j, driving.get(j.name))
+        if limit is None:
+            raise ParameterError("model", f"joint {j.name} has no torque limit (give it "
+                                 "actuatorfrcrange, or its actuator a forcerange)", path)
+        act = driving.get(j.name) or spec.add_actuator(name=f"motor_{j.name}", target=j.name,
+                                                       trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_motor()
+        act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        act.ctrlrange = [-limit, limit]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        replaced.append(act)
+    order = list(spec.actuators)
+    motors = [order.index(a) for a in replaced]
+    for key in spec.keys:  # a position target is not a torque
+        ctrl = list(key.ctrl)
+        if ctrl:
+            ctrl += [0.0] * (len(order) - len(ctrl))
+            for i in motors:
+                ctrl[i] = 0.0
+            key.ctrl = ctrl
+    obj = body.add_body(name="object", pos=[0.0, 0.0, 0.0])
+    obj.mass, obj.inertia, obj.explicitinertial = 0.001, [1e-6, 1e-6, 1e-6], True
+    for site in ("E", "B", "G", "H"):
+        obj.add_site(name=site, pos=[0.0, 0.0, 0.0])
+    for sensor, kind in (("ft_force", mujoco.mjtSensor.mjSENS_FORCE),
+                         ("ft_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
+        spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="E")
+    return names
+
+
+def _torque_limit(joint: mujoco.MjsJoint, actuator: mujoco.MjsActuator | None
+                  ) -> float | None:
+    """The joint's torque limit (N m or N) from the file, or None."""
+    lo, hi = joint.actfrcrange
+    if joint.actfrclimited != mujoco.mjtLimited.mjLIMITED_FALSE and lo < 0.0 < hi:
+        return float(min(-lo, hi))
+    if actuator is not None and actuator.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
+        lo, hi = actuator.forcerange
+        if lo < 0.0 < hi:
+            return float(min(-lo, hi))
+    return None

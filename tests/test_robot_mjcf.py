@@ -1,0 +1,108 @@
+"""An MJCF arm as MuJoCo users write them loads by naming its flange body: odv adds the torque
+motors, the held object and the F/T sensor (odv.robot.mjcf).
+
+The fixture (tests/fixtures/mjcf/arm6_servos.xml) is a six-joint arm driven by position
+servos, with a two-finger gripper beyond the flange body ``hand`` and a keyframe of position
+targets, and no sensor or object."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from odv.errors import ParameterError
+from odv.robot.model import RobotModel
+from odv.sim.plant import Plant
+
+ARM = str(Path(__file__).parent / "fixtures" / "mjcf" / "arm6_servos.xml")
+G = 9.81
+
+
+def _home(r: RobotModel) -> np.ndarray:
+    return r.model.key("home").qpos[r.qadr].copy()
+
+
+def test_the_flange_chain_gets_torque_motors_and_the_gripper_keeps_its_servos():
+    r = RobotModel(ARM, site="hand")
+    m = r.model
+    assert r.n == 6 and r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    # the actuators' forcerange (j4: the smaller side of -12..15), else the joint's
+    np.testing.assert_array_equal(r.tau_max, [60.0, 60.0, 60.0, 12.0, 10.0, 10.0])
+    for a in r.actuator_ids:
+        assert m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+        assert m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE  # no servo left
+        assert m.actuator_gear[a, 0] == 1.0
+    grip = m.actuator("grip_l").id
+    assert m.actuator_biastype[grip] == mujoco.mjtBias.mjBIAS_AFFINE  # still a position servo
+    ctrl = RobotModel(ARM, site="hand", geometry=True).model.key("home").ctrl
+    np.testing.assert_array_equal(ctrl[r.actuator_ids], 0.0)  # a target is not a torque
+    assert ctrl[grip] == pytest.approx(0.02)
+    # E is the flange's frame: the hand body's origin and axes
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key("home").qpos
+    mujoco.mj_kinematics(m, d)
+    st = r.evaluate(_home(r))
+    np.testing.assert_allclose(st.p_OE, d.xpos[m.body("hand").id], atol=1e-12)
+    np.testing.assert_allclose(st.R_OE, d.xmat[m.body("hand").id].reshape(3, 3), atol=1e-12)
+
+
+def test_the_controllers_model_is_the_plants_and_the_sensor_reads_the_object_by_statics():
+    """The nominal model (no geoms) gives the plant's M and bias forces on the chain's joints
+    to 1e-9; held still with a 1.5 kg object at E, the arm stays where it is and the sensor
+    reads the object's weight in E."""
+    p = Plant(ARM, site="hand")
+    r = RobotModel(ARM, site="hand")
+    q = _home(r)
+    np.testing.assert_allclose(p.q, q)  # the keyframe
+    rng = np.random.default_rng(3)
+    m, d = p.model, p.data
+    for _ in range(3):
+        qd = rng.normal(0.0, 0.5, 6)
+        d.qpos[p.robot.qadr], d.qvel[p.robot.dadr] = q, qd
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        st = r.evaluate(q, qd)
+        ix = np.ix_(p.robot.dadr, p.robot.dadr)
+        np.testing.assert_allclose(st.M, M[ix], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(st.c, d.qfrc_bias[p.robot.dadr], rtol=1e-9, atol=1e-9)
+    p = Plant(ARM, site="hand")
+    p.set_object_inertial(1.5, [0.0, 0.0, 0.0], [1e-4, 1e-4, 1e-4], np.eye(3))
+    p.hold_still()
+    p.step(2000)  # the gripper's fingers sag into their servos' equilibrium
+    p.hold_still()
+    q = p.q.copy()
+    p.step(400)
+    np.testing.assert_allclose(p.q, q, atol=5e-4)  # held where it was
+    R_OE = p.pose_OE()[0]
+    np.testing.assert_allclose(p.sensor_wrench_E()[:3], R_OE.T @ [0, 0, 1.5 * G], atol=1e-4)
+    assert not p.has_warnings()
+
+
+def test_a_scenario_renders_its_virtual_object_on_the_arm_named_by_path():
+    from odv.experiments.runner import run_scenario
+    from odv.experiments.scenario import load_scenario
+
+    sc = load_scenario("panda_mass", [f"robot.model={ARM!r}".replace("'", '"'),
+                                      'robot.site="hand"', "run.duration=0.6"])
+    res = run_scenario(sc)
+    assert not res.diverged and not any(res.warnings.values())
+    assert res.rendered == ("fx", "fy", "fz", "nx", "ny", "nz")
+    log = res.log
+    err = np.linalg.norm([log[f"{a}_E"] - log[f"{a}_E_ref"] for a in "xyz"], axis=0)
+    assert err.max() < 1e-3  # E follows the virtual object's reference (0.15 mm in 4 s)
+
+
+@pytest.mark.parametrize(("edit", "site", "match"), [
+    (lambda t: t, "nope", "no such site, nor a body"),
+    (lambda t: t.replace(' actuatorfrcrange="-10 10"', "", 1), "hand", "joint j5 has no torque"),
+    (lambda t: t, "world", "the world is not a flange"),
+])
+def test_a_flange_that_cannot_be_one_is_a_one_line_error(tmp_path, edit, site, match):
+    path = tmp_path / "arm.xml"
+    path.write_text(edit(Path(ARM).read_text()))
+    with pytest.raises(ParameterError, match=match):
+        RobotModel(str(path), site=site)
