@@ -100,6 +100,10 @@ def test_a_scenario_renders_its_virtual_object_on_the_arm_named_by_path():
     (lambda t: t, "nope", "no such site, nor a body"),
     (lambda t: t.replace(' actuatorfrcrange="-10 10"', "", 1), "hand", "joint j5 has no torque"),
     (lambda t: t, "world", "the world is not a flange"),
+    (lambda t: t.replace('<body name="base" pos="0 0 0.1">',
+                         '<body name="base" pos="0 0 0.1"><freejoint/>'), "hand", "a free or ball"),
+    (lambda t: t.replace('<position name="a2"', '<position name="a2b" class="arm" joint="j1"/>'
+                         '<position name="a2"'), "hand", "one motor only"),
 ])
 def test_a_flange_that_cannot_be_one_is_a_one_line_error(tmp_path, edit, site, match):
     path = tmp_path / "arm.xml"

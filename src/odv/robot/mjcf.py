@@ -46,7 +46,10 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
     chain: list[mujoco.MjsJoint] = []
     b = body
     while b is not None and b != spec.worldbody:
-        chain = [j for j in b.joints if j.type in _ARM_JOINTS] + chain
+        if any(j.type not in _ARM_JOINTS for j in b.joints):
+            raise ParameterError("site", "a free or ball joint lies between the world and the "
+                                 f"flange (body {b.name}): not an arm", flange)
+        chain = list(b.joints) + chain
         b = b.parent
     if not chain:
         raise ParameterError("site", "no hinge or slide joint between the world and the "
