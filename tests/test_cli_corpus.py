@@ -368,6 +368,13 @@ ARGV = [
     ("id_bad_set", ["identify", "E2", "--set", "object.mass=true"],
      "object.mass: must be a number", "E2 (with --set)"),
     ("id_scenario_dir", ["identify", "inputs/notes"], "not a scenario file", None),
+    ("id_log_rows", ["identify", "E2", "--periods", "100", "--set", "run.control_dt=0.0001",
+                     "--set", "run.physics_dt=0.0001"],
+     "held in memory: fewer --periods or a longer run.control_dt; --limit log_rows=N",
+     "--periods: "),
+    ("id_log_rows_default_periods", ["identify", "E2", "--set", "run.control_dt=0.00001",
+                                     "--set", "run.physics_dt=0.00001"],
+     "fewer --periods or a longer run.control_dt", "E2 (with --set): "),
     ("id_no_equals", ["identify", "E2", "--set", "object.mass"], "must look like key=value",
      "--set"),
 ]

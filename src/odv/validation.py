@@ -196,14 +196,18 @@ limit("identify_periods", 100, "excitation periods", "4 s of simulation each")
 limit("grid_points", 1_000_000, "grid points", "every point is a root-finding problem")
 
 
-def within_limit(name: str, amount: float, key: str, value: object, what: str = "") -> None:
-    """Refuse ``amount`` above limit ``name``, naming ``key``, the reason and the flag."""
+def within_limit(name: str, amount: float, key: str, value: object, what: str = "",
+                 reason: str | None = None) -> None:
+    """Refuse ``amount`` above limit ``name``, naming ``key``, the reason and the flag.
+
+    ``reason`` replaces the limit's own where its remedy does not apply (a command that has
+    no such setting)."""
     lim = LIMITS[name]
     if amount > lim.value:
         counted = f"{what} {amount:.6g}" if what else f"{amount:.6g}"
         raise ParameterError(
             key, f"{counted.strip()} {lim.unit} is above the limit of {lim.value:.6g} "
-            f"({lim.reason}; --limit {name}=N raises it)", value)
+            f"({lim.reason if reason is None else reason}; --limit {name}=N raises it)", value)
 
 
 @contextlib.contextmanager

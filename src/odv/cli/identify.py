@@ -86,8 +86,10 @@ def run_identify(args: argparse.Namespace) -> int:
         if args.periods is not None:
             v.within_limit("identify_periods", args.periods, "periods", args.periods)
         params.check_size(scenario.run)
-    except ParameterError as err:
-        raise err.within(source="--periods") from None
+    except ParameterError as err:  # the periods, or the scenario's run at the default ones
+        source = ("--periods" if args.periods is not None else
+                  f"{args.scenario} (with --set)" if args.overrides else args.scenario)
+        raise err.within(source=source) from None
     final = check_out_dir(args.out)
     print(f"identify: {scenario.name}, excitation running in MuJoCo ...", file=sys.stderr)
 

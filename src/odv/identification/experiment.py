@@ -134,7 +134,9 @@ class IdentificationRunParams:
         periods = DEFAULT_N_PERIODS if self.n_periods is None else self.n_periods
         seconds = periods * DEFAULT_PERIOD_S + self.settle_s
         v.within_limit("log_rows", round(seconds / run.control_dt), "n_periods",
-                       self.n_periods, "(n_periods x 4 s + settle_s) / control_dt =")
+                       self.n_periods, "(n_periods x 4 s + settle_s) / control_dt =",
+                       reason="every control period of the excitation is held in memory: "
+                       "fewer --periods or a longer run.control_dt")
         v.within_limit("physics_steps", (self.hold_s + seconds) / run.physics_dt, "hold_s",
                        self.hold_s, "(hold_s + n_periods x 4 s + settle_s) / physics_dt =")
 
