@@ -161,12 +161,25 @@ def test_default_sensor_is_a_realistic_one():
         {"noise_std": (1e308,) + (0.0,) * 5},
         {"bias": (0.0,) * 5 + (-1e7,)},
         {"resolution": (1e308,) * 6},
+        {"period_steps": 10**9},
+        {"lowpass_hz": 1e308},
+        {"lowpass_hz": math.inf},
     ],
 )
 def test_bad_sensor_params_name_the_field(kw):
     with pytest.raises(ParameterError) as err:
         ForceTorqueSensorParams(**kw)
     assert err.value.key == next(iter(kw))
+
+
+def test_a_low_pass_at_or_above_the_samples_nyquist_frequency_is_refused():
+    """Sampled every 3 periods of 2 ms, the samples' Nyquist frequency is 83.3 Hz."""
+    p = ForceTorqueSensorParams(period_steps=3, lowpass_hz=90.0)
+    with pytest.raises(ParameterError, match="below 83.3333 Hz") as err:
+        ForceTorqueSensor(p, DT)
+    assert err.value.key == "lowpass_hz"
+    ForceTorqueSensor(ForceTorqueSensorParams(period_steps=3, lowpass_hz=80.0), DT)
+    ForceTorqueSensor(ForceTorqueSensorParams(period_steps=1000, lowpass_hz=0.0), DT)
 
 
 # ---------------------------------------------------------------- encoders
@@ -250,9 +263,23 @@ def test_alpha_beta_observer_tracks_a_ramp_without_steady_error():
         ({"alpha": 2.5}, "alpha"),
         ({"alpha": 1.5, "beta": 1.5}, "beta"),
         ({"filter_cutoff_hz": -1.0}, "filter_cutoff_hz"),
+        ({"filter_cutoff_hz": 1e308}, "filter_cutoff_hz"),
+        ({"counts_per_rev": 2**32 + 1}, "counts_per_rev"),
+        ({"counts_per_rev": 10**400}, "counts_per_rev"),  # overflowed 2 pi / counts
     ],
 )
 def test_bad_encoder_params_name_the_field(kw, key):
     with pytest.raises(ParameterError) as err:
         EncoderParams(**kw)
     assert err.value.key == key
+
+
+def test_a_velocity_filter_at_or_above_the_nyquist_frequency_is_refused():
+    """Tustin maps an analogue cut-off above 1 / (2 dt) = 250 Hz to one below it: the filter
+    would not be the one named; 1e308 Hz made its coefficients NaN."""
+    with pytest.raises(ParameterError, match="below 250 Hz") as err:
+        Encoders(EncoderParams(filter_cutoff_hz=250.0), DT)
+    assert err.value.key == "filter_cutoff_hz"
+    Encoders(EncoderParams(filter_cutoff_hz=249.0), DT)
+    Encoders(EncoderParams(filter_cutoff_hz=400.0, velocity="alpha_beta"), DT)  # not used
+    Encoders(EncoderParams(counts_per_rev=2**32), DT)

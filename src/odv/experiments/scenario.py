@@ -263,10 +263,11 @@ class Scenario:
             robot = robot_summary(rb)
         except ParameterError as err:
             raise err.within("robot") from None
-        try:
-            self.controller.check_rate(self.run.control_dt)
-        except ParameterError as err:
-            raise err.within("controller") from None
+        for section in ("controller", "sensor", "encoders"):
+            try:
+                getattr(self, section).check_rate(self.run.control_dt)
+            except ParameterError as err:
+                raise err.within(section) from None
         try:
             self.supervisor.check_joints(robot.n)
         except ParameterError as err:

@@ -39,6 +39,33 @@ MINI45_NOISE_STD = (0.06, 0.06, 0.10, 2.0e-3, 2.0e-3, 1.5e-3)
 MINI45_BIAS = (0.10, -0.10, 0.20, 3.0e-3, -3.0e-3, 2.0e-3)
 #: the largest noise, bias or resolution of a reading (N, N m): beyond any F/T sensor's range
 MAX_READING = 1e6
+#: the longest F/T sampling period in control periods: 1 s at 1 kHz. An F/T sensor used for
+#: force control samples at hundreds of Hz to kHz; between samples the force loop runs on a
+#: held reading, so a longer period renders nothing (and is a typo: 1e9 ran as a constant)
+MAX_PERIOD_STEPS = 1000
+#: the highest filter cut-off (Hz): the Nyquist frequency of the fastest control period odv
+#: runs (control_dt >= physics_dt >= 10 us). A sampled filter cannot cut off above its
+#: samples' Nyquist frequency; each block also checks that of its own rate (check_rate)
+MAX_FILTER_HZ = 50_000.0
+#: the finest encoder: 32-bit absolute rotary encoders (4.3e9 counts a revolution, 1.5 nrad
+#: a count) are the finest made; more counts are a typo (or overflow the resolution)
+MAX_COUNTS_PER_REV = 2**32
+
+
+def _cutoff(key: str, value: object) -> float:
+    """A filter cut-off in Hz: 0 (none) or up to MAX_FILTER_HZ."""
+    hz = val.nonnegative(key, value, "Hz")
+    if hz > MAX_FILTER_HZ:
+        raise ParameterError(key, f"must be <= {MAX_FILTER_HZ:g} Hz (the Nyquist frequency of "
+                             "the fastest control rate; 0 = no filter)", value)
+    return hz
+
+
+def _below_nyquist(key: str, hz: float, T: float, what: str) -> None:
+    if hz > 0.0 and hz >= 0.5 / T:
+        raise ParameterError(key, f"must be below {0.5 / T:g} Hz, the Nyquist frequency of "
+                             f"{what} = {T:g} s (a sampled filter cannot cut off higher; "
+                             "0 = no filter)", hz)
 
 
 def _vec(key: str, value: ArrayLike, n: int, rule: str) -> tuple[float, ...]:
@@ -73,6 +100,10 @@ class ForceTorqueSensorParams:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "period_steps", val.integer("period_steps", self.period_steps, 1))
+        if self.period_steps > MAX_PERIOD_STEPS:
+            raise ParameterError("period_steps", f"must be <= {MAX_PERIOD_STEPS} control periods "
+                                 "(an F/T sensor for force control samples at 100s of Hz)",
+                                 self.period_steps)
         object.__setattr__(
             self, "delay_samples", val.integer("delay_samples", self.delay_samples, 0)
         )
@@ -87,8 +118,13 @@ class ForceTorqueSensorParams:
             raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
         object.__setattr__(self, "range", tuple(float(x) for x in rng))
         object.__setattr__(self, "seed", val.integer("seed", self.seed, 0))
-        object.__setattr__(self, "lowpass_hz",
-                           val.nonnegative("lowpass_hz", self.lowpass_hz, "Hz"))
+        object.__setattr__(self, "lowpass_hz", _cutoff("lowpass_hz", self.lowpass_hz))
+
+    def check_rate(self, dt: float) -> None:
+        """The low-pass filters the samples, one every ``period_steps`` control periods ``dt``:
+        its cut-off must be below their Nyquist frequency 1 / (2 period_steps dt)."""
+        _below_nyquist("lowpass_hz", self.lowpass_hz, self.period_steps * dt,
+                       "its sampling period period_steps x control_dt")
 
     @classmethod
     def ideal(cls) -> ForceTorqueSensorParams:
@@ -123,6 +159,7 @@ class ForceTorqueSensor:
     def __init__(self, params: ForceTorqueSensorParams, dt: float) -> None:
         self.params = params
         self.dt = val.positive("dt", dt, "s")
+        params.check_rate(self.dt)
         p = params
         self.P = np.zeros(K.FTP_SIZE)
         self.P[K.FTP_PERIOD] = p.period_steps
@@ -197,9 +234,13 @@ class EncoderParams:
         object.__setattr__(
             self, "counts_per_rev", val.integer("counts_per_rev", self.counts_per_rev, 0)
         )
+        if self.counts_per_rev > MAX_COUNTS_PER_REV:
+            raise ParameterError("counts_per_rev", f"must be <= 2^32 = {MAX_COUNTS_PER_REV} "
+                                 "(the finest encoders are 32-bit; 0 = ideal)",
+                                 self.counts_per_rev)
         val.one_of("velocity", self.velocity, VELOCITY_METHODS)
         object.__setattr__(
-            self, "filter_cutoff_hz", val.nonnegative("filter_cutoff_hz", self.filter_cutoff_hz)
+            self, "filter_cutoff_hz", _cutoff("filter_cutoff_hz", self.filter_cutoff_hz)
         )
         a = val.finite("alpha", self.alpha)
         b = val.finite("beta", self.beta)
@@ -210,6 +251,12 @@ class EncoderParams:
             raise ParameterError("beta", "must be in (0, 4 - 2 alpha)", self.beta)
         object.__setattr__(self, "alpha", a)
         object.__setattr__(self, "beta", b)
+
+    def check_rate(self, dt: float) -> None:
+        """The velocity low-pass runs at the control period ``dt``: its cut-off must be below
+        the Nyquist frequency 1 / (2 dt) (Tustin maps any higher one below it)."""
+        if self.velocity == "difference":
+            _below_nyquist("filter_cutoff_hz", self.filter_cutoff_hz, dt, "the control period dt")
 
     @property
     def resolution(self) -> float:
@@ -231,6 +278,7 @@ class Encoders:
     def __init__(self, params: EncoderParams, dt: float, n: int = 3) -> None:
         self.params = params
         self.dt = val.positive("dt", dt, "s")
+        params.check_rate(self.dt)
         self.n = n
         P = self.P = np.zeros(K.EP_SIZE)
         P[K.EP_N], P[K.EP_DT], P[K.EP_RES] = n, self.dt, params.resolution
