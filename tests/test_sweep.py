@@ -265,7 +265,11 @@ BAD = [
     ("samples_without_random", "seed = 0", "seed = 0\nsamples = 3", "samples"),
     ("bad_toml", "seed = 0", "seed = = 0", "invalid TOML"),
     ("huge_grid", "values = [15.0, 0.5]", "start = 1.0\nstop = 2.0\nnum = 2000000000",
-     "num: must be at most 10000000"),
+     "num: 2e+09 values of one parameter is above the limit of 10000 (each is checked "
+     "against the scenario before any run, about 4 ms each; --limit sweep_values=N raises it)"),
+    ("huge_list", "values = [15.0, 0.5]",
+     "values = [" + ", ".join(str(1.0 + i) for i in range(10_001)) + "]",
+     "values: the list's 10001 values of one parameter is above the limit of 10000"),
     ("scale_swept_key", 'key = "observer.method"\nvalues = ["dob", "easy"]',
      'key = "virtual_object.K_P"\nvalues = [[900.0, 900.0, 900.0]]',
      "scale: lists a swept key (a key is either swept or scaled) (got 'virtual_object.K_P')"),
@@ -288,6 +292,65 @@ def test_malformed_spec_one_line_exit_2_nothing_written(tmp_path, capsys, case):
     assert expect in err, err
     assert not out.exists()
     assert time.perf_counter() - t0 < 30  # refused while checking, not after runs
+
+
+GRID = """
+name = "grid"
+scenario = "E1"
+{axes}
+"""
+AXIS = """
+[[parameters]]
+key = "{key}"
+start = 1.0
+stop = 2.0
+num = {num}
+"""
+
+
+@pytest.mark.parametrize(("axes", "flags", "expect"), [
+    ([("virtual_object.mass", 20_000)], [],
+     "parameters[virtual_object.mass].num: 20000 values of one parameter is above the limit "
+     "of 10000 (each is checked against the scenario before any run"),
+    ([("virtual_object.mass", 200), ("observer.mass", 200), ("operator.hand_mass", 200)], [],
+     "parameters: the product of the parameters' values (x samples) = 8e+06 points is above "
+     "the limit of 1e+06"),
+    ([("virtual_object.mass", 20_000)], ["--limit", "sweep_values=20000"],
+     "scenario E1: stub: the check started"),
+])
+def test_an_absurd_sweep_is_refused_before_its_values_are_checked(tmp_path, capsys, monkeypatch,
+                                                                  axes, flags, expect):
+    """A grid of 20000 values was checked against the scenario once a value (4 ms each, and
+    silently) before any run; a product of 8e6 points listed 8e6 jobs in memory."""
+    import odv.sweep.spec as S
+    from odv.errors import ParameterError
+
+    def stub(*args, **kwargs):
+        raise ParameterError("stub", "the check started")
+
+    monkeypatch.setattr(S, "load_scenario", stub)
+    spec = _spec(tmp_path, GRID.format(axes="".join(AXIS.format(key=k, num=n) for k, n in axes)))
+    assert _odv(["sweep", str(spec), "--out", str(tmp_path / "out"), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and expect in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_long_check_of_the_values_shows_its_progress(tmp_path, capsys, monkeypatch):
+    import odv.sweep.spec as S
+
+    calls = []
+    monkeypatch.setattr(S, "load_scenario", lambda *a, **k: calls.append(a))
+    spec = _spec(tmp_path, GRID.format(axes=AXIS.format(key="virtual_object.mass", num=300)))
+    assert _odv(["sweep", str(spec), "--out", str(tmp_path / "out"), "--plot", "--x",
+                 "nope"]) == 2  # refused after the check, before any run
+    err = capsys.readouterr().err
+    assert "sweep: checking 300 values against the scenario" in err
+    assert "done in" in err and err.strip().splitlines()[-1].startswith("error: --x")
+    assert len(calls) == 301  # the base, then each value
+    seen: list[tuple[int, int]] = []
+    S.load_spec(spec, lambda i, n: seen.append((i, n)))
+    assert seen[0] == (0, 300) and seen[-1] == (300, 300) and len(seen) == 301
 
 
 def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys, monkeypatch):

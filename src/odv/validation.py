@@ -194,6 +194,10 @@ limit("one_dof_delay", 500, "samples", "the sampled loop's order grows with the 
       "(polynomial roots of that degree)")
 limit("identify_periods", 100, "excitation periods", "4 s of simulation each")
 limit("grid_points", 1_000_000, "grid points", "every point is a root-finding problem")
+limit("sweep_values", 10_000, "values of one parameter", "each is checked against the "
+      "scenario before any run, about 4 ms each")
+limit("sweep_points", 1_000_000, "points", "each is a simulation run, and the points to run "
+      "are listed in memory before the first starts")
 
 
 def within_limit(name: str, amount: float, key: str, value: object, what: str = "",

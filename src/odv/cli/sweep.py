@@ -6,6 +6,11 @@ import argparse
 import sys
 import time
 
+from odv.cli.flags import add_limit_flag
+
+#: values checked against the scenario (a few ms each) from which the check shows progress
+CHECK_PROGRESS_FROM = 250
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -40,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "other parameters are aggregated")
     p.add_argument("--fidelity", default=None, metavar="METRIC",
                    help="the metric of the fidelity map (one of the spec's metrics)")
+    add_limit_flag(p)
     p.set_defaults(run=_sweep)
 
 
@@ -102,7 +108,7 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ParameterError("--workers", "sizes a local cluster: not with --scheduler")
     if args.out is not None and not args.out.strip():  # Path("") would be the working dir
         raise ParameterError("--out", "must be a directory path", args.out)
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, _checking())
     out = Path(args.out) if args.out is not None else Path("results") / "sweeps" / spec.name
     _check_writable(out)
     request = MapRequest.from_args(spec, args.x, args.y, args.by, args.fix, args.fidelity) \
@@ -126,6 +132,26 @@ def _sweep(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _checking():  # noqa: ANN202
+    """The progress of the spec's check against the scenario, shown when it is long."""
+    from odv.cli.progress import Progress
+
+    bar: Progress | None = None
+
+    def progress(checked: int, total: int) -> None:
+        nonlocal bar
+        if total < CHECK_PROGRESS_FROM:
+            return
+        if bar is None:
+            bar = Progress(f"sweep: checking {total} values against the scenario")
+        if checked < total:
+            bar(checked / total)
+        else:
+            bar.done()
+
+    return progress
 
 
 def _check_writable(out) -> None:

@@ -32,7 +32,9 @@ The points are the Cartesian product of the listed and gridded parameters (the f
 parameter varies slowest), times ``samples`` random draws when a parameter has ``low`` and
 ``high``. Every point is the base scenario loaded by :func:`odv.experiments.scenario.
 load_scenario` with ``set`` and the point's overrides; each parameter's values are checked
-that way when the spec loads, before any run.
+that way when the spec loads, before any run. The resource limits ``sweep_values`` (values of
+one parameter) and ``sweep_points`` bound what that check and the sweep cost
+(:mod:`odv.validation`; ``odv sweep --limit`` raises them).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -50,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from odv import validation as val
 from odv.config import load_toml
 from odv.errors import ParameterError
 from odv.experiments.scenario import builtin_scenarios, load_scenario
@@ -57,9 +60,8 @@ from odv.sweep.metrics import DEFAULT_METRICS, METRICS, OUTCOME_COLUMNS
 
 SPACINGS = ("linear", "log")
 DISTRIBUTIONS = ("uniform", "log-uniform")
-#: a sweep with more points is a mistake of the spec, not a study (a flag could raise it)
-MAX_POINTS = 10_000_000
-#: values of one parameter checked against the scenario when the spec loads
+#: progress(values checked, values to check) while the spec's values are checked
+CheckProgress = Callable[[int, int], None]
 _SPEC_KEYS = {"name", "description", "scenario", "set", "seed", "samples", "metrics",
               "parameters", "plot"}
 _PARAM_KEYS = {"key", "values", "start", "stop", "num", "spacing", "low", "high",
@@ -272,8 +274,9 @@ def _base_value(scenario: Any, key: str) -> Any:
 # -- loading -----------------------------------------------------------------------------------
 
 
-def load_spec(path: str | Path) -> SweepSpec:
-    """Read and check a sweep spec; every error names the file and the key."""
+def load_spec(path: str | Path, progress: CheckProgress | None = None) -> SweepSpec:
+    """Read and check a sweep spec; every error names the file and the key. ``progress`` is
+    told of the values checked against the scenario (a few ms each)."""
     p = Path(path)
     if p.suffix != ".toml" and not p.exists():
         builtin = _builtin_spec(str(path))
@@ -281,7 +284,7 @@ def load_spec(path: str | Path) -> SweepSpec:
             p = builtin
     data = load_toml(p)
     try:
-        return _parse(data, p)
+        return _parse(data, p, progress)
     except ParameterError as err:
         raise err.within(source=err.source or str(path)) from None
 
@@ -301,7 +304,7 @@ def _builtin_spec(name: str) -> Path | None:
     return Path(str(f)) if f.is_file() else None
 
 
-def _parse(data: dict, path: Path) -> SweepSpec:
+def _parse(data: dict, path: Path, progress: CheckProgress | None = None) -> SweepSpec:
     _known(data, _SPEC_KEYS, "")
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
@@ -360,10 +363,9 @@ def _parse(data: dict, path: Path) -> SweepSpec:
     spec = SweepSpec(name=name, scenario=scenario, parameters=params, metrics=tuple(metrics),
                      set=tuple(sets), seed=seed, samples=samples,
                      description=description, plot=plot, source=str(path))
-    if spec.n_points > MAX_POINTS:
-        raise ParameterError("parameters", f"make {spec.n_points} points; at most "
-                             f"{MAX_POINTS} in one sweep")
-    _check_against_scenario(spec)
+    val.within_limit("sweep_points", spec.n_points, "parameters", None,
+                     "the product of the parameters' values (x samples) =")
+    _check_against_scenario(spec, progress)
     return spec
 
 
@@ -407,13 +409,13 @@ def _parameter(t: Any, i: int) -> Parameter:
         values = t["values"]
         if not isinstance(values, list) or not values:
             raise ParameterError(f"{where}.values", "must be a non-empty list", values)
+        val.within_limit("sweep_values", len(values), f"{where}.values", None,
+                         "the list's")
         values = _uniform_kind(values, f"{where}.values")
     else:
         start, stop = _num(t.get("start"), f"{where}.start"), _num(t.get("stop"), f"{where}.stop")
         num = _int(t.get("num"), f"{where}.num", 1)
-        if num > MAX_POINTS:
-            raise ParameterError(f"{where}.num", f"must be at most {MAX_POINTS} (the points of "
-                                 "one sweep)", num)
+        val.within_limit("sweep_values", num, f"{where}.num", num)  # before the grid exists
         spacing = t.get("spacing", "linear")
         if spacing not in SPACINGS:
             raise ParameterError(f"{where}.spacing", f"must be one of {', '.join(SPACINGS)}",
@@ -479,21 +481,25 @@ def _plot(t: Any, keys: list[str], metrics: list[str]) -> Plot:
     return Plot(**{k: str(v) for k, v in t.items()})
 
 
-def _check_against_scenario(spec: SweepSpec) -> None:
+def _check_against_scenario(spec: SweepSpec, progress: CheckProgress | None = None) -> None:
     """Load the base scenario with each value of each parameter (random ones: low and high)
     on its own, so a bad key or value fails now with the scenario's own message."""
     try:
         spec.base  # noqa: B018 (loads it)
     except ParameterError as err:
         raise err.within(source=f"{spec.source}: scenario {spec.scenario}") from None
-    for p in spec.parameters:
-        values = (p.low, p.high) if p.is_random else p.values
-        for v in values:
-            try:
-                load_scenario(spec.scenario, [*spec.set, *spec._assign(p, v)])
-            except ParameterError as err:
-                raise ParameterError(f"parameters[{p.key}]", f"value {toml_value(v)}: "
-                                     f"{err.key}: {err.problem}", source=spec.source) from None
+    checks = [(p, v) for p in spec.parameters
+              for v in ((p.low, p.high) if p.is_random else p.values)]
+    for i, (p, v) in enumerate(checks):
+        if progress is not None:
+            progress(i, len(checks))
+        try:
+            load_scenario(spec.scenario, [*spec.set, *spec._assign(p, v)])
+        except ParameterError as err:
+            raise ParameterError(f"parameters[{p.key}]", f"value {toml_value(v)}: "
+                                 f"{err.key}: {err.problem}", source=spec.source) from None
+    if progress is not None:
+        progress(len(checks), len(checks))
 
 
 def _known(t: dict, allowed: set[str], where: str) -> None:
