@@ -96,6 +96,37 @@ def test_any_dtype_is_converted_once_never_compiled_in_step():
     assert len(cycle_entry.signatures) == 1  # the one version step() calls
 
 
+@pytest.mark.parametrize(("arg", "value", "problem"), [
+    (1, np.array([True, False, True]), "true/false is not a number"),  # was 1 rad/s: saturated
+    (1, [True, 0.0, 0.0], "must be numeric"),
+    (0, ["0", "1.2", "0.9"], "text is not a number"),  # was parsed as numbers
+    (0, np.array(["0", "1.2", "0.9"]), "text is not a number"),
+    (0, Q_SCARA + 1j, "must be real"),  # was its real part, with a warning
+    (2, F_SCARA.astype(complex), "must be real"),
+    (1, np.array([1, 2, 3], dtype="timedelta64[s]"), "a time span"),
+    (0, np.zeros(3, dtype=[("q", float)]), "a record"),
+    (0, np.array([0.0, "x", 0.9], dtype=object), "must be numeric"),
+])
+def test_values_that_are_not_numbers_are_a_value_error_naming_the_argument(arg, value, problem):
+    c = _scara()
+    args = [Q_SCARA, np.zeros(3), F_SCARA]
+    args[arg] = value
+    steps = c.controller.status().steps
+    with pytest.raises(ValueError, match=problem) as err:
+        c.step(*args)
+    assert err.value.key == ("q_meas", "qd_meas", "F_m_E_meas")[arg]
+    assert c.controller.status().steps == steps  # nothing was run
+    with pytest.raises(ValueError, match=problem):
+        c.reset(*(args[0], args[2]) if arg != 1 else (value, F_SCARA))
+
+
+def test_a_missing_reading_none_is_a_refused_sample_not_an_error():
+    c = _scara()
+    tau = c.step(np.array([0.0, None, 0.9], dtype=object), np.zeros(3), F_SCARA)
+    np.testing.assert_array_equal(tau, 0.0)
+    assert c.bad_samples == 1
+
+
 def test_the_torque_is_a_new_array_each_period_or_written_into_out():
     a, b = _scara(), _scara()
     F = F_SCARA + np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.2])
