@@ -78,9 +78,60 @@ def test_silent_sensor_is_a_one_line_error():
         client.start()
 
 
+def test_a_jump_of_the_sequence_does_not_lock_the_stream_out():
+    """A datagram whose rdt_sequence jumps 2^30 ahead (corrupt) made every later, genuine one
+    look old: all dropped, the reading frozen. It is dropped instead; a stream that restarts
+    at 1 is followed after RESYNC datagrams; malformed datagrams are counted."""
+    import threading
+
+    from odv.driver.netft import _RECORD, RESYNC
+
+    srv = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    srv.bind(("127.0.0.1", 0))
+    srv.settimeout(2.0)
+    client = NetFTClient(NetFTConfig("127.0.0.1", srv.getsockname()[1], timeout=1.0))
+    peer = []
+
+    def rec(seq: int, fx_counts: int) -> bytes:
+        return _RECORD.pack(seq, seq, 0, fx_counts, 0, 0, 0, 0, 0)
+
+    def answer() -> None:
+        _, addr = srv.recvfrom(64)
+        peer.append(addr)
+        srv.sendto(rec(1, 1_000_000), addr)
+
+    th = threading.Thread(target=answer)
+    th.start()
+    try:
+        client.start()
+        th.join()
+
+        def send(data: bytes) -> bool:
+            srv.sendto(data, peer[0])
+            return client.wait(0.2)
+
+        assert not send(b"") and not send(b"\0" * 35) and not send(rec(2, 0) + b"\0")
+        assert client.malformed == 3 and client.seq == 1
+        assert not send(rec(1 + 2**30, 7))  # the jump: dropped
+        for k in range(2, 6):
+            assert send(rec(k, k * 1_000_000))
+        assert client.seq == 5 and client.wrench[0] == 5.0 and client.lost == 0
+        for k in range(1, RESYNC):  # the stream restarts at 1
+            assert not send(rec(k, 0))
+        assert send(rec(RESYNC, 9_000_000)) and client.resyncs == 1
+        assert client.seq == RESYNC and client.wrench[0] == 9.0
+        assert send(rec(RESYNC + 1, 0)) and client.out_of_order == RESYNC
+    finally:
+        client.close()
+        srv.close()
+
+
 @pytest.mark.parametrize("url, key", [("http://1.2.3.4", "ft"), ("netft://h?cpf=x", "ft: cpf"),
                                       ("netft://h?foo=1", "ft"), ("netft://h?cpt=-1",
-                                                                   "counts_per_torque")])
+                                                                   "counts_per_torque"),
+                                      ("netft://h:0", "port"),  # was the default port
+                                      ("netft://h?cpf=1e-300", "counts_per_force"),  # inf N
+                                      ("netft://h?timeout=1e308", "timeout")])  # OverflowError
 def test_bad_ft_urls(url, key):
     with pytest.raises(ParameterError) as e:
         NetFTConfig.from_url(url)

@@ -174,7 +174,8 @@ def _run_franka(args, scenario, ft_config, mount, out: Path) -> int:
         robot.close()
     extra = {"ft_mount": dataclasses.asdict(mount), "model_check": check,
              "ft_received": client.received, "ft_lost": client.lost,
-             "ft_out_of_order": client.out_of_order, "ft_bad_status": client.bad_status}
+             "ft_out_of_order": client.out_of_order, "ft_bad_status": client.bad_status,
+             "ft_malformed": client.malformed, "ft_resyncs": client.resyncs}
     return _write(out, scenario, res, "franka", extra)
 
 

@@ -10,9 +10,10 @@ The protocol, all integers big-endian:
 * request to the sensor's UDP port 49152, 8 bytes: ``uint16 0x1234`` (header),
   ``uint16 command`` (0 stop, 2 start real-time streaming, 0x42 set software bias),
   ``uint32 sample_count`` (0: until stopped);
-* each sample, 36 bytes: ``uint32 rdt_sequence`` (the datagram counter), ``uint32
-  ft_sequence`` (the sensor's internal sample counter), ``uint32 status`` (0: healthy),
-  ``int32 Fx, Fy, Fz, Tx, Ty, Tz`` in counts. Force = counts / counts_per_force (N),
+* each sample, 36 bytes (a datagram of another length is dropped and counted): ``uint32
+  rdt_sequence`` (the datagram counter), ``uint32 ft_sequence`` (the sensor's internal
+  sample counter), ``uint32 status`` (0: healthy), ``int32 Fx, Fy, Fz, Tx, Ty, Tz`` in
+  counts. Force = counts / counts_per_force (N),
   torque = counts / counts_per_torque (N m); both numbers belong to the sensor's calibration
   (its web page or ``netftapi2.xml``: ``cfgcpf``, ``cfgcpt``; 1e6 on most Net F/T set up in
   N and N m).
@@ -21,9 +22,14 @@ Sign: the sensor reports the load the tool side applies to it, in the sensor's f
 is minus the wrench the robot applies to the held object (docs/franka.md).
 
 :class:`NetFTClient` streams and keeps the newest sample (``poll``, non-blocking), counts lost
-datagrams (gaps in ``rdt_sequence``), datagrams out of order and samples with a non-zero
-status. :class:`NetFTEmulator` is a sensor on 127.0.0.1 that streams what it is given
-(``publish``), for tests and for the simulated scene (odv.driver.franky_scene).
+datagrams (gaps in ``rdt_sequence``), datagrams out of order, malformed ones and samples with
+a non-zero status. A jump of the sequence that no loss explains (more than ``MAX_GAP``
+forward, or backward) is not followed: one corrupt datagram must not make every later one
+look old. ``RESYNC`` consecutive datagrams that continue each other there are a restarted
+stream, which is then followed (counted in ``resyncs``).
+
+:class:`NetFTEmulator` is a sensor on 127.0.0.1 that streams what it is given (``publish``),
+for tests and for the simulated scene (odv.driver.franky_scene).
 """
 
 from __future__ import annotations
@@ -47,6 +53,16 @@ HEADER = 0x1234
 CMD_STOP, CMD_START, CMD_BIAS = 0x0000, 0x0002, 0x0042
 _REQUEST = struct.Struct(">HHI")
 _RECORD = struct.Struct(">III6i")
+#: the largest forward jump of rdt_sequence taken as lost datagrams: 9 s at RDT's 7 kHz (a
+#: driver stops on a sensor silent for milliseconds); a larger one is not a loss
+MAX_GAP = 1 << 16
+#: consecutive datagrams continuing each other after a jump: a restarted stream, followed
+RESYNC = 3
+#: counts per N (or N m): a count coarser than 1 kN or finer than the int32 range over 1 N
+#: is no sensor's calibration (a typo: 1e-300 made every reading inf)
+COUNTS_RANGE = (1e-3, 2.0**31)
+#: the longest wait for the first sample (s)
+MAX_TIMEOUT = 60.0
 
 
 class SensorSilent(RuntimeError):
@@ -70,12 +86,22 @@ class NetFTConfig:
     def __post_init__(self) -> None:
         if not self.host:
             raise ParameterError("host", "must name the sensor", self.host)
-        if not 0 < self.port < 65536:
+        if not (isinstance(self.port, int) and not isinstance(self.port, bool)
+                and 0 < self.port < 65536):
             raise ParameterError("port", "must be a UDP port (1-65535)", self.port)
         for name in ("counts_per_force", "counts_per_torque", "timeout"):
             v = getattr(self, name)
-            if not (isinstance(v, float | int) and np.isfinite(v) and v > 0):
+            if not (isinstance(v, float | int) and not isinstance(v, bool) and np.isfinite(v)
+                    and v > 0):
                 raise ParameterError(name, "must be a number > 0", v)
+        lo, hi = COUNTS_RANGE
+        for name in ("counts_per_force", "counts_per_torque"):
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ParameterError(name, f"must be in [{lo:g}, {hi:.3g}] counts per unit (a "
+                                     "sensor's calibration, e.g. 1e6)", v)
+        if self.timeout > MAX_TIMEOUT:
+            raise ParameterError("timeout", f"must be <= {MAX_TIMEOUT:g} s", self.timeout)
 
     @classmethod
     def from_url(cls, url: str) -> NetFTConfig:
@@ -97,7 +123,7 @@ class NetFTConfig:
                 except ValueError:
                     raise ParameterError(f"ft: {key}", "must be a number", q[key][-1]) from None
         try:
-            port = u.port or RDT_PORT
+            port = RDT_PORT if u.port is None else u.port  # :0 is refused, not the default
         except ValueError:
             raise ParameterError("ft", "has an invalid port", url) from None
         return cls(u.hostname, port, **kw)
@@ -125,6 +151,8 @@ class NetFTClient:
         self.status = 0
         self.t_received = 0.0
         self.received = self.lost = self.out_of_order = self.bad_status = 0
+        self.malformed = self.resyncs = 0
+        self._stray_next, self._stray_run = -1, 0  # the datagrams after a jump
 
     # ------------------------------------------------------------------ set-up
     def start(self) -> None:
@@ -182,7 +210,9 @@ class NetFTClient:
                 break
             except OSError:  # e.g. ICMP port unreachable: the sensor went away
                 break
-            if n == _RECORD.size and self._take():
+            if n != _RECORD.size:
+                self.malformed += 1
+            elif self._take():
                 new = True
         return new
 
@@ -204,10 +234,16 @@ class NetFTClient:
         rdt, ft, status, *counts = _RECORD.unpack_from(self._buf)
         if self.seq >= 0:
             gap = (rdt - self.seq) & 0xFFFFFFFF
-            if gap == 0 or gap > 0x7FFFFFFF:  # a repeat or an older datagram: dropped
-                self.out_of_order += 1
-                return False
-            self.lost += gap - 1
+            if gap == 0 or gap > MAX_GAP:  # a repeat, an older datagram or a jump: dropped,
+                run = self._stray_run + 1 if rdt == self._stray_next else 1
+                self._stray_next, self._stray_run = (rdt + 1) & 0xFFFFFFFF, run
+                if gap == 0 or run < RESYNC:  # unless it is a restarted stream
+                    self.out_of_order += 1
+                    return False
+                self.resyncs += 1
+            else:
+                self.lost += gap - 1
+            self._stray_run = 0
         self.received += 1
         self.seq, self.ft_sequence, self.status = rdt, ft, status
         if status != 0:
