@@ -266,7 +266,15 @@ ARGV = [
     ("mount_missing", [*FRANKA, "{in}/nope.toml"], "no such file", "inputs/nope.toml: "),
     ("mount_on_sim", ["run", "fr3_mass", "--ft-mount", "{in}/mount_mm.toml"],
      "only with --robot franka", "--ft-mount: "),
+    ("run_deadline_inf", ["run", "fr3_mass", "--deadline-ms", "inf"],
+     "must be a finite number > 0", "--deadline-ms: "),
+    ("run_deadline_above_period", ["run", "fr3_mass", "--deadline-ms", "5"],
+     "must be at most the control period run.control_dt = 1 ms", "--deadline-ms: "),
+    ("run_ft_bad_ipv6", ["run", "fr3_mass", "--robot", "franka", "--robot-host", "127.0.0.1",
+                         "--ft", "netft://[::1"], "must be netft://HOST", "ft: "),
     # --set
+    ("set_seed_beyond_64_bits", ["simulate", "E2", "--set", "sensor.seed=99999999999999999999"],
+     "sensor.seed: must be < 2^63", "E2 (with --set)"),
     ("set_no_equals", ["simulate", "E2", "--set", "run.duration"], "must look like key=value",
      "--set"),
     ("set_empty_key", ["simulate", "E2", "--set", "=3"], "must look like key=value", "--set"),
@@ -407,6 +415,24 @@ def config_inputs(workdir):
 def test_bad_argv(capsys, config_inputs, name, argv, must, source):
     argv = [a.replace("{in}", "inputs") for a in argv]
     _refused(capsys, config_inputs, argv, must, source)
+
+
+def test_a_screenshot_that_cannot_be_written_is_refused_before_the_session(
+        capsys, workdir, monkeypatch):
+    """odv view took the screenshot at the end of the session, into a directory: an OSError
+    after it, and the session's --out was never written."""
+    import odv.experiments.interactive
+
+    def no_session(*args, **kwargs):
+        raise AssertionError("the session started")
+
+    monkeypatch.setattr(odv.experiments.interactive, "view", no_session)
+    monkeypatch.setenv("DISPLAY", ":99")
+    (workdir / "shot.png").mkdir()
+    _refused(capsys, workdir, ["view", "E2", "--screenshot", "shot.png"],
+             "is a directory (it must name a file)", "--screenshot: ")
+    _refused(capsys, workdir, ["view", "E2", "--screenshot", "inputs/a_file/shot.png"],
+             "which is not a directory", "--screenshot: ")
 
 
 # every command with --out, and what its output directory may not be

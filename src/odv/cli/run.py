@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
 from odv.cli.flags import add_limit_flag, add_set_flag, check_overrides
 
 ROBOTS = ("sim", "franka")
+#: the compute budget of one period on the robot (ms): the FR3's 1 kHz loop, with a margin
+DEFAULT_DEADLINE_MS = 0.8
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--realtime", choices=("enforce", "ignore"), default="enforce",
                    help="libfranka's real-time check (ignore: no real-time kernel, e.g. a "
                         "simulator)")
-    p.add_argument("--deadline-ms", type=float, default=0.8, metavar="MS",
+    p.add_argument("--deadline-ms", type=float, default=None, metavar="MS",
                    help="compute budget of one period (default 0.8 ms; the simulator: none)")
     p.add_argument("--dry-run", action="store_true",
                    help="check the scenario, the robot, its model and the sensor; move nothing")
@@ -78,8 +81,11 @@ def _run(args: argparse.Namespace) -> int:
                             ("--ft-mount", args.ft_mount)):
             if value:
                 raise ParameterError(flag, "only with --robot franka", value)
-    if not args.deadline_ms > 0:
-        raise ParameterError("--deadline-ms", "must be > 0", args.deadline_ms)
+    given_deadline = args.deadline_ms is not None
+    if given_deadline and not (math.isfinite(args.deadline_ms) and args.deadline_ms > 0):
+        raise ParameterError("--deadline-ms", "must be a finite number > 0", args.deadline_ms)
+    if not given_deadline:
+        args.deadline_ms = DEFAULT_DEADLINE_MS
     ft_config = None
     if args.ft:
         from odv.driver.netft import NetFTConfig
@@ -92,6 +98,11 @@ def _run(args: argparse.Namespace) -> int:
     from odv.outdir import check_out_dir
 
     scenario = load_scenario(args.scenario, args.overrides)
+    # a budget longer than the period would never see an overrun
+    if given_deadline and args.deadline_ms > 1e3 * scenario.run.control_dt:
+        raise ParameterError("--deadline-ms", "must be at most the control period "
+                             f"run.control_dt = {1e3 * scenario.run.control_dt:g} ms (a "
+                             "period's compute ends within the period)", args.deadline_ms)
     out = check_out_dir(Path("results") / f"{scenario.name}_{args.robot}" if args.out is None
                         else args.out)
     if args.robot == "franka" and scenario.controller.interface == "position":

@@ -45,7 +45,7 @@ def _view(args: argparse.Namespace) -> int:
 
     from odv.errors import ParameterError
     from odv.experiments.scenario import load_scenario
-    from odv.outdir import check_out_dir
+    from odv.outdir import check_out_dir, check_out_file
 
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise ParameterError("view", "needs a display (DISPLAY is not set); on a machine "
@@ -53,8 +53,10 @@ def _view(args: argparse.Namespace) -> int:
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
         raise ParameterError("--seconds", "must be a number of seconds > 0", args.seconds)
     check_overrides(args.overrides)
-    if args.screenshot is not None and not args.screenshot.endswith(".png"):
-        raise ParameterError("--screenshot", "must name a .png file", args.screenshot)
+    if args.screenshot is not None:  # taken at the end of the session: checked now
+        if not args.screenshot.endswith(".png"):
+            raise ParameterError("--screenshot", "must name a .png file", args.screenshot)
+        check_out_file(args.screenshot, "--screenshot")
     out = None if args.out is None else check_out_dir(args.out)
     scenario = load_scenario(args.scenario, args.overrides)
 

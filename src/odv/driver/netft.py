@@ -106,7 +106,11 @@ class NetFTConfig:
     @classmethod
     def from_url(cls, url: str) -> NetFTConfig:
         """``netft://192.168.1.1``, ``netft://127.0.0.1:50000?cpf=1000000&cpt=1000000``."""
-        u = urllib.parse.urlsplit(url)
+        try:
+            u = urllib.parse.urlsplit(url)
+        except ValueError:  # e.g. an unclosed IPv6 bracket
+            raise ParameterError("ft", "must be netft://HOST[:PORT][?cpf=N&cpt=N]",
+                                 url) from None
         if u.scheme != "netft" or not u.hostname:
             raise ParameterError("ft", "must be netft://HOST[:PORT][?cpf=N&cpt=N]", url)
         q = urllib.parse.parse_qs(u.query)

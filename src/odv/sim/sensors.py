@@ -118,6 +118,8 @@ class ForceTorqueSensorParams:
             raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
         object.__setattr__(self, "range", tuple(float(x) for x in rng))
         object.__setattr__(self, "seed", val.integer("seed", self.seed, 0))
+        if self.seed >= 2**63:  # a TOML integer (scenario.toml, a sweep's column) is 64-bit
+            raise ParameterError("seed", "must be < 2^63", self.seed)
         object.__setattr__(self, "lowpass_hz", _cutoff("lowpass_hz", self.lowpass_hz))
 
     def check_rate(self, dt: float) -> None:
