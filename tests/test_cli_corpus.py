@@ -270,6 +270,11 @@ ARGV = [
      "must be a finite number > 0", "--deadline-ms: "),
     ("run_deadline_above_period", ["run", "fr3_mass", "--deadline-ms", "5"],
      "must be at most the control period run.control_dt = 1 ms", "--deadline-ms: "),
+    ("run_driver_log", ["run", "fr3_mass", "--set", "run.duration=86000", "--set",
+                        "run.log_every=100"],  # the driver logs every period: 35 GB
+     "run.duration: (duration + hold_time + the stop's 1 s) / control_dt = 8.60012e+07 logged "
+     "periods is above the limit of 2e+06 (the driver logs every period in memory",
+     "fr3_mass (with --set): "),
     ("run_ft_bad_ipv6", ["run", "fr3_mass", "--robot", "franka", "--robot-host", "127.0.0.1",
                          "--ft", "netft://[::1"], "must be netft://HOST", "ft: "),
     # --set

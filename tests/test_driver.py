@@ -138,6 +138,33 @@ def test_bad_ft_urls(url, key):
     assert str(e.value).startswith(key)
 
 
+@pytest.mark.parametrize("kw, key", [({"duration": 1e308}, "duration"),
+                                     ({"hold_time": 1e308}, "hold_time"),  # OverflowError
+                                     ({"tare_time": 1e9}, "tare_time"),  # a tare for ever
+                                     ({"still_timeout": 1e308}, "still_timeout")])
+def test_absurd_driver_params_are_refused(kw, key):
+    from odv.driver.loop import DriverParams
+
+    with pytest.raises(ParameterError) as e:
+        DriverParams(**kw)
+    assert e.value.key == key
+
+
+def test_a_driver_log_above_the_limit_is_refused_before_the_tare():
+    """The driver logs every period (about 0.4 kB): 40 min at 1 kHz was allocated whole."""
+    from odv.driver.loop import DriverParams, run_driver
+
+    class Untouched:
+        n, interfaces = 7, ("torque",)
+
+        def __getattr__(self, name):
+            raise AssertionError(f"the robot was used: {name}")
+
+    with pytest.raises(ParameterError, match="the driver logs every period in memory"):
+        run_driver(type("C", (), {"dt": 0.001, "interface": "torque"})(), Untouched(),
+                   Untouched(), DriverParams(duration=2400.0))
+
+
 def test_mount_moves_the_sensor_wrench_to_E_and_flips_its_sign():
     # sensor 5 cm beyond E along Z_E, turned 90 deg about Z_E; it reads the load on it
     R_ES, p = rot_z(np.pi / 2), np.array([0.0, 0.0, 0.05])

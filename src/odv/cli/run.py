@@ -98,6 +98,11 @@ def _run(args: argparse.Namespace) -> int:
     from odv.outdir import check_out_dir
 
     scenario = load_scenario(args.scenario, args.overrides)
+    try:  # the driver logs every period (run.log_every is the simulator's)
+        _params(scenario, 1.0).check_size(scenario.run.control_dt)
+    except ParameterError as err:
+        raise err.within("run", f"{args.scenario} (with --set)" if args.overrides
+                         else args.scenario) from None
     # a budget longer than the period would never see an overrun
     if given_deadline and args.deadline_ms > 1e3 * scenario.run.control_dt:
         raise ParameterError("--deadline-ms", "must be at most the control period "

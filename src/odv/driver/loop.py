@@ -64,6 +64,11 @@ MAX_STOP_TIME = 1.0
 HELD_QD = 0.02
 HELD_DWELL = 0.05
 
+#: the longest run (s), as a scenario's run.duration: a day
+MAX_DURATION = 86400.0
+#: the longest tare, hold and wait for a still robot (s): the robot waits on them
+MAX_WAIT = 60.0
+
 
 class Robot(Protocol):
     """An arm, as the loop sees it (joint order of odv's robot model). ``interfaces``: what
@@ -147,6 +152,22 @@ class DriverParams:
         val.positive("still_timeout", self.still_timeout, "s")
         if not isinstance(self.max_overruns, int) or self.max_overruns < 1:
             raise ParameterError("max_overruns", "must be an integer >= 1", self.max_overruns)
+        if self.duration > MAX_DURATION:
+            raise ParameterError("duration", f"must be <= {MAX_DURATION:g} s", self.duration)
+        for key in ("tare_time", "hold_time", "still_timeout"):
+            if getattr(self, key) > MAX_WAIT:
+                raise ParameterError(key, f"must be <= {MAX_WAIT:g} s (the robot waits on it)",
+                                     getattr(self, key))
+
+    def check_size(self, dt: float) -> None:
+        """Refuse a run whose log (every period, in memory) exceeds the ``log_rows`` limit at
+        the control period ``dt`` (before anything moves)."""
+        periods = (round(self.duration / dt) + round(self.hold_time / dt)
+                   + round(MAX_STOP_TIME / dt))
+        val.within_limit("log_rows", periods, "duration", self.duration,
+                         "(duration + hold_time + the stop's 1 s) / control_dt =",
+                         reason="the driver logs every period in memory, about 0.4 kB "
+                         "each: a shorter run")
 
 
 @dataclasses.dataclass
@@ -310,6 +331,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     keep it cheap). An exception of the robot at the start propagates; during the run it
     ends the run (``failed``, ``stop_reason``), and the robot is told to finish."""
     dt, n = cycle.dt, robot.n
+    params.check_size(dt)
     interface = cycle.interface
     if interface not in robot.interfaces:
         raise ValueError(f"the scenario's controller sends {interface} commands; this robot "
