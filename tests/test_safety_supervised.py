@@ -359,3 +359,27 @@ def test_a_supervised_run_latches_the_passivity_stop_and_holds():
     late = t > res.safe_stop_time + 0.25
     assert np.abs(res.log.joints("qd")[late]).max() < 0.2
     assert sum(res.warnings.values()) == 0
+
+
+@pytest.mark.parametrize(("arg", "value", "problem"), [
+    (1, [True, False, True], "true/false is not a number"),  # was 1 rad/s: a saturated torque
+    (0, ["0", "1.2", "0.9"], "text is not a number"),
+    (2, np.array([0, 0, 11, -3.8, 0, 0]) + 0j, "must be real"),
+])
+def test_values_that_are_not_numbers_are_refused_by_name_before_the_period(arg, value, problem):
+    sup, q0, F0, _ = _supervised("scara")
+    args = [q0, np.zeros(3), F0]
+    args[arg] = value
+    with pytest.raises(ValueError, match=problem) as err:
+        sup.step(*args, 0.0, 0)
+    assert err.value.key == ("q_meas", "qd_meas", "F_m_E_meas")[arg]
+    assert sup.supervisor.mode == NORMAL
+
+
+def test_a_sample_counter_that_is_not_an_integer_is_refused():
+    """seq = NaN never equals the last one: a frozen sensor was never found stale."""
+    sup, q0, F0, _ = _supervised("scara")
+    for seq in (float("nan"), 1.5, "3"):
+        with pytest.raises(ValueError, match="seq: must be an integer"):
+            sup.step(q0, np.zeros(3), F0, 0.0, seq)
+    sup.step(q0, np.zeros(3), F0, 0.0, np.int64(4))

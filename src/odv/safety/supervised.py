@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
+from odv.arrays import float_array
 from odv.control import task_space as TS
 from odv.cycle import (
     MAX_ABS_Q,
@@ -357,6 +358,8 @@ class SupervisedControlCycle:
         self._enter_stop(0, jok, cause=cause)
 
     def _arg(self, key: str, x: ArrayLike, out: np.ndarray) -> np.ndarray:
+        if not (isinstance(x, np.ndarray) and x.dtype.kind == "f"):  # a list, ints, ...:
+            x = float_array(key, x, out.shape)  # booleans, text, complex refused, by name
         a = np.asarray(x, dtype=np.float64)
         if a.shape != out.shape:
             raise ValueError(f"{key}: must have shape {out.shape}, has shape {a.shape}")

@@ -505,6 +505,8 @@ class Supervisor:
                                BIT["joint_velocity"]))
         # stale: a sample counter if given, else the reading identical bit for bit
         if seq is not None:
+            if not isinstance(seq, int | np.integer):  # NaN never equals itself: never stale
+                raise ValueError(f"seq: must be an integer sample counter or None, is {seq!r}")
             self._seq_same = self._seq_same + 1 if seq == self._last_seq else 0
             self._last_seq = seq
             same = self._seq_same
