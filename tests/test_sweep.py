@@ -367,6 +367,9 @@ def test_bad_flags_and_another_sweeps_directory(tmp_path, capsys, monkeypatch):
         (["--plot", "--fix", "virtual_object.mass"], "--fix: must look like key=value"),
         (["--out", ""], "--out: must be a directory path"),  # not the working directory
     ]
+    assert _odv(["sweep", "", "--out", str(out)]) == 2  # was ".: must be a TOML file"
+    assert capsys.readouterr().err.startswith("error: spec: must be a sweep spec file or a "
+                                              "shipped spec's name (delay_mass, ")
     for flags, expect in cases:
         assert _odv(["sweep", str(spec), "--out", str(out), *flags]) == 2
         err = capsys.readouterr().err.strip()

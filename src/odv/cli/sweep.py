@@ -108,6 +108,11 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ParameterError("--workers", "sizes a local cluster: not with --scheduler")
     if args.out is not None and not args.out.strip():  # Path("") would be the working dir
         raise ParameterError("--out", "must be a directory path", args.out)
+    if not args.spec.strip():  # Path("") is the working directory
+        from odv.sweep.spec import builtin_specs
+
+        raise ParameterError("spec", "must be a sweep spec file or a shipped spec's name "
+                             f"({', '.join(builtin_specs())})", args.spec)
     spec = load_spec(args.spec, _checking())
     out = Path(args.out) if args.out is not None else Path("results") / "sweeps" / spec.name
     _check_writable(out)
