@@ -469,3 +469,16 @@ def test_kernel_called_from_compiled_code_with_an_offset_is_the_block():
     assert a.S[kernel.S_TIME] == pytest.approx(100 * DT)
     np.testing.assert_array_equal(a.S[kernel.S_R:kernel.S_R + 9], b.R_OG.ravel())
     np.testing.assert_array_equal(a.S[kernel.S_Y:kernel.S_Y + 3], b.p_OG)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_wrench_that_is_not_finite_is_refused_and_the_state_kept(bad):
+    """A NaN wrench made the state NaN for good."""
+    m = VirtualModel(free(), DT)
+    m.reset(np.eye(3), np.zeros(3))
+    F = np.zeros(6)
+    F[2] = bad
+    with pytest.raises(ParameterError, match="F_Ga_G: must be finite"):
+        m.step(F)
+    m.step(np.zeros(6))
+    assert np.isfinite(m.S).all()

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from odv.errors import ParameterError
 
-__all__ = ["Layout", "float_array"]
+__all__ = ["Layout", "float_array", "require_finite"]
 
 
 class Layout:
@@ -87,3 +87,12 @@ def _flat(value: list | tuple) -> list:
         else:
             out.append(v)
     return out
+
+
+def require_finite(*named: tuple[str, NDArray[np.float64]]) -> None:
+    """Refuse a sample with a value that is not finite, naming it: a block's state would
+    hold the NaN from then on."""
+    for key, a in named:
+        if not np.isfinite(a).all():
+            raise ParameterError(key, "must be finite (a NaN or inf stays in the block's "
+                                 "state)", a)

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
-from odv.arrays import float_array
+from odv.arrays import float_array, require_finite
 from odv.errors import ParameterError
 from odv.estimation import kernel as K
 from odv.estimation.filters import (
@@ -240,13 +240,17 @@ class HandlingWrenchObserver:
         """One sample: sensor wrench ^E F_m (N, N m; in E), pose R_OE, twist of E in O.
 
         Returns ^B F_hat_Ba (6,): the operator's wrench moved to B, in B (eq. 19). Inputs are
-        any array-likes of shapes (6,), (3, 3), (3,), (3,); a wrong shape raises
-        ParameterError (a ValueError) naming the argument.
+        any array-likes of shapes (6,), (3, 3), (3,), (3,); a wrong shape, or a value that is
+        not finite (the estimate would be NaN from then on: odv.cycle.ControlCycle holds on
+        such a sample instead), raises ParameterError (a ValueError) naming the argument.
         """
         F = float_array("F_m_E", F_m_E, (6,))
         R = float_array("R_OE", R_OE, (3, 3))
-        v0, v1, v2 = float_array("v_OE_O", v_OE_O, (3,)).tolist()
-        w0, w1, w2 = float_array("w_OE_O", w_OE_O, (3,)).tolist()
+        v = float_array("v_OE_O", v_OE_O, (3,))
+        w = float_array("w_OE_O", w_OE_O, (3,))
+        require_finite(("F_m_E", F), ("R_OE", R), ("v_OE_O", v), ("w_OE_O", w))
+        v0, v1, v2 = v.tolist()
+        w0, w1, w2 = w.tolist()
         S = self.S
         K.observer_step(self.P, S, F, 0, R.reshape(9), 0, v0, v1, v2, w0, w1, w2)
         return S[K.S_FHAT:K.S_FHAT + 6].copy()
@@ -295,3 +299,4 @@ class HandlingWrenchObserver:
             F_Bm_B=S[K.S_FBM:K.S_FBM + 6].copy(), F_Bm_bar_B=S[y + 12:y + 18].copy(),
             F_Ba_B_hat=S[K.S_FHAT:K.S_FHAT + 6].copy(),
         )
+

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from odv.arrays import float_array
+from odv.arrays import float_array, require_finite
 from odv.errors import ParameterError
 from odv.spatial import quat_from_R, shift_wrench
 from odv.validation import finite_array, positive
@@ -185,10 +185,13 @@ class VirtualModel:
     def step(self, F_Ga_G: ArrayLike) -> None:
         """Advance one ``dt`` with the operator wrench at G in G, [f; n] [N; N m], held (ZOH).
 
-        ``F_Ga_G``: any array-like of shape (6,); a wrong shape raises ParameterError (a
-        ValueError) naming the argument.
+        ``F_Ga_G``: any array-like of shape (6,); a wrong shape, or a value that is not
+        finite (the state would be NaN from then on), raises ParameterError (a ValueError)
+        naming the argument.
         """
-        K.vim_step(self.P, self.S, float_array("F_Ga_G", F_Ga_G, (6,)), 0)
+        F = float_array("F_Ga_G", F_Ga_G, (6,))
+        require_finite(("F_Ga_G", F))
+        K.vim_step(self.P, self.S, F, 0)
 
     def step_at_points(self, F_X_G: ArrayLike) -> None:
         """Step with one wrench per ``params.handling_points_G`` (rows [f; n] in G's axes)."""
