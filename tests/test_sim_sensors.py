@@ -162,6 +162,8 @@ def test_default_sensor_is_a_realistic_one():
         {"bias": (0.0,) * 5 + (-1e7,)},
         {"resolution": (1e308,) * 6},
         {"period_steps": 10**9},
+        {"resolution": (1e-320,) * 6},  # 1 N read 290 N: the range
+        {"resolution": (0.0,) * 5 + (1e-12,)},
         {"lowpass_hz": 1e308},
         {"lowpass_hz": math.inf},
     ],

@@ -39,6 +39,9 @@ MINI45_NOISE_STD = (0.06, 0.06, 0.10, 2.0e-3, 2.0e-3, 1.5e-3)
 MINI45_BIAS = (0.10, -0.10, 0.20, 3.0e-3, -3.0e-3, 2.0e-3)
 #: the largest noise, bias or resolution of a reading (N, N m): beyond any F/T sensor's range
 MAX_READING = 1e6
+#: the finest quantisation step (N, N m): far below any F/T sensor's (the finest resolve of the
+#: order of 1e-4 N); a subnormal one overflowed F / resolution: every reading was the range
+MIN_RESOLUTION = 1e-9
 #: the longest F/T sampling period in control periods: 1 s at 1 kHz. An F/T sensor used for
 #: force control samples at hundreds of Hz to kHz; between samples the force loop runs on a
 #: held reading, so a longer period renders nothing (and is a typo: 1e9 ran as a constant)
@@ -113,6 +116,10 @@ class ForceTorqueSensorParams:
         object.__setattr__(self, "resolution", _vec("resolution", self.resolution, 6, ">=0"))
         for key in ("noise_std", "bias", "resolution"):  # absurd magnitudes (a typo, 1e308)
             val.at_most(key, getattr(self, key), MAX_READING, "N or N m")
+        if any(0.0 < r < MIN_RESOLUTION for r in self.resolution):
+            raise ParameterError("resolution", f"must be 0 (none) or >= {MIN_RESOLUTION:g} N "
+                                 "or N m on every axis (finer than any F/T sensor's)",
+                                 self.resolution)
         rng = np.array(self.range, dtype=float)
         if rng.shape != (6,) or np.any(np.isnan(rng)) or np.any(rng <= 0.0):
             raise ParameterError("range", "must be 6 values > 0 (inf = no saturation)", self.range)
