@@ -170,3 +170,23 @@ def test_an_episode_longer_than_stop_after_latches_the_stop():
     # stop_after (40 ms) after the episode began (at 2 ms): the 21st period, at 42 ms
     assert stops.index(1.0) == 20
     assert S[PO.PO_S_EPISODE_T] == pytest.approx(DT)
+
+
+def test_observing_only_leaves_the_run_alone_and_the_delayed_sensor_sees_a_generation_late():
+    # m_d = 1 kg, the F/T reading 80 ms old: the true port generates energy before the run
+    # diverges; the drives' energy balance sees it as the truth does, the sensor's pairs the
+    # old wrench with the new twist and sees it later
+    from odv.experiments.e1_study import scaled_virtual_mass
+    from odv.experiments.passivity_cases import DELAY_80MS, OBSERVE_ONLY, SEEN_J, observe
+
+    sets = (DELAY_80MS, 'observer.method="dob"', "run.duration=0.6")
+    o = observe((*sets, *OBSERVE_ONLY), 1.0)
+    off = run_scenario(scaled_virtual_mass(load_scenario("E1", list(sets)), 1.0))
+    assert off.diverged and o.result.divergence_time == off.divergence_time
+    n = off.log.n
+    assert np.array_equal(o.result.log.data[:n], off.log.data[:n])  # the controller never acted
+    assert o.result.passivity_detection_time is None
+    t_true = o.first_above(o.deficit_true, SEEN_J)
+    assert t_true is not None and t_true < off.divergence_time
+    assert abs(o.first_above(o.deficit_drive, SEEN_J) - t_true) <= 2 * DT
+    assert o.first_above(o.deficit_sensor, SEEN_J) - t_true >= 0.5 * 0.080
