@@ -67,7 +67,7 @@ def test_a_bare_log_needs_the_torque_limits_and_the_criterion_checks_its_fields(
 
 
 def test_the_stiff_hinge_limit_cycle_is_called_unstable_though_the_run_never_stops():
-    # the object on a stiff torsional hinge at E (a 212 Hz coupled mode), the operator idle:
+    # the object on a stiff torsional hinge at E (a 217 Hz coupled mode), the operator idle:
     # the torques chatter between their limits while the state stays in range
     sc = load_scenario("E1", ["run.duration=3.0", "operator.waypoints=[]",
                               "testbed.flange_stiffness=20000", "testbed.flange_damping=0.5"])

@@ -177,6 +177,8 @@ def case_energies() -> None:
                          ("drives", res.passivity_energy_drive)):
             _say(f"through the {label} (metrics.json's passivity)",
                  f"{e:.3f} J, {100 * abs(e - true) / abs(true):.2f} % off")
+        _say("the observers' largest deficit (metrics.json's passivity.max_deficit_J)",
+             _fmt(res.passivity_max_deficit, "J", 3))
 
 
 def case_delay() -> None:
