@@ -30,7 +30,15 @@ import numpy as np
 
 from odv.control import passivity as PO
 from odv.cycle import S_PO
-from odv.experiments.e1_study import run_case, scaled_virtual_mass
+from odv.experiments.e1_study import (
+    _case,
+    _conditions,
+    _grid,
+    mass_delay_jobs,
+    run_case,
+    scaled_virtual_mass,
+    sensitivity_jobs,
+)
 from odv.experiments.runner import RunResult, prepare, run_loop
 from odv.experiments.scenario import load_scenario
 
@@ -296,11 +304,58 @@ def case_hinge_frequency() -> None:
         _say("diverged", "no" if not res.diverged else f"at {res.divergence_time:.3f} s")
 
 
+def case_missed() -> None:
+    """Every case of the E1 studies (odv.experiments.e1_study, full grids), the observers only
+    observing: of those the verdict calls unstable, when the windowed observers' deficit
+    passes ``energy_margin`` (the study's first detection), and when the cumulative observer
+    of Hannaford and Ryu would: a port energy (E_s through the sensor, E_d through the drives)
+    below -``energy_margin``, before the run diverges or ends."""
+    from odv.experiments.stability import verdict
+
+    duration, delays, masses = _grid(False)
+    jobs = (mass_delay_jobs(delays, masses, duration) + _conditions(False, duration)
+            + sensitivity_jobs(duration))
+    sys.stdout.write("\nThe cumulative observer (E_port >= 0) against the windowed one: every "
+                     "case of the E1 studies, the observers only observing\n  (margin 0.2 J; "
+                     "times in s; never: not before the run diverged or ended)\n")
+    margin = PO.PassivityParams().energy_margin  # the default (the runs' is out of reach)
+    missed: list[str] = []
+    late: list[str] = []
+    unstable = 0
+    show = _progress("E1 studies")
+    for i, job in enumerate(jobs):
+        show(i / len(jobs))
+        o = observe((*job["sets"], f"run.duration={duration}", *OBSERVE_ONLY),
+                    job.get("virtual_mass_kg"))
+        if verdict(o.result).stable:
+            continue
+        unstable += 1
+        windowed = o.first_above(np.maximum(o.deficit_sensor, o.deficit_drive), margin)
+        cum_s = o.first_above(-o.E_sensor, margin)
+        cum_d = o.first_above(-o.E_drive, margin)
+        name = f"{_case(job)}, {job['estimator']}"
+        if cum_s is None:
+            missed.append(name)
+        elif windowed is not None and cum_s > windowed + 0.04:
+            late.append(f"{name} ({cum_s:.3f} s)")
+        end = o.result.divergence_time if o.result.diverged else float(o.t[-1])
+        _done()
+        _say(name, f"windowed {_fmt(windowed, 's', 3)}; cumulative: through the sensor "
+             f"{_fmt(cum_s, 's', 3)}, through the drives {_fmt(cum_d, 's', 3)}; run ends "
+             f"{end:.3f} s")
+    _done()
+    _say("unstable cases", str(unstable))
+    _say("the cumulative observer through the sensor never detects",
+         f"{len(missed)}: " + "; ".join(missed))
+    _say("it detects later than the windowed detection plus stop_after (40 ms)",
+         f"{len(late)}: " + "; ".join(late))
+
+
 CASES: dict[str, Callable[[], None]] = {
     "energies": case_energies, "delay": case_delay, "torque_delay": case_torque_delay,
     "cumulative": case_cumulative,
     "co_contraction": case_co_contraction, "stop_damping": case_stop_damping,
-    "hinge_frequency": case_hinge_frequency}
+    "hinge_frequency": case_hinge_frequency, "missed": case_missed}
 
 
 def main(argv: list[str] | None = None) -> int:
