@@ -145,13 +145,24 @@ def test_a_diverging_run_exits_3_with_one_line_and_metrics_say_so(tmp_path, caps
     assert json.loads((out / "provenance.json").read_text())["outcome"] == "diverged"
 
 
-def test_a_reference_that_is_no_longer_finite_is_a_divergence(tmp_path, capsys):
-    """A virtual mass of 1e-300 kg: the first VIM step overflows and E's reference is NaN
-    from then on; the controller refuses it (zero torque, counted), and the tracking error,
-    NaN, was never above its bound: the run was called completed (exit 0). It diverged."""
+def test_a_reference_that_is_no_longer_finite_is_a_divergence(tmp_path, capsys, monkeypatch):
+    """The virtual model's state made NaN before the first period (as an overflow would):
+    E's reference is NaN from then on; the controller refuses it (zero torque, counted), and
+    the tracking error, NaN, is never above its bound: the run was once called completed
+    (exit 0). It diverged."""
+    from odv.experiments import runner
+    from odv.virtual import kernel as VK
+
+    prepare = runner.prepare
+
+    def poisoned(scenario):  # noqa: ANN001, ANN202
+        run = prepare(scenario)
+        run.cycle.vim.S[VK.S_Y + 7] = np.nan  # v_OG_G
+        return run
+
+    monkeypatch.setattr(runner, "prepare", poisoned)
     out = tmp_path / "run"
-    code = main(["simulate", "E2", *SHORT, "--set", "virtual_object.mass=1e-300",
-                 "--out", str(out)])
+    code = main(["simulate", "E2", *SHORT, "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 3
     assert err[-1].startswith("odv: E2 diverged: non-finite state at t = 0.00")

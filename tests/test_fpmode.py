@@ -100,24 +100,33 @@ def test_a_division_by_zero_inside_the_compiled_cycle_leaves_the_callers_mode():
     _ieee_outside()
 
 
-@pytest.mark.parametrize("key", ["virtual_object.mass", "virtual_object.euler_sin_min",
-                                 "observer.mass", "passivity.stop_energy"])
+@pytest.mark.parametrize("key", ["virtual_object.euler_sin_min", "passivity.stop_energy"])
 def test_a_subnormal_positive_parameter_is_refused(key):
     """A positive parameter below the smallest normal double is zero inside the flushed
-    cycle (a virtual mass of 1e-310 kg divided by zero there): refused, named."""
+    cycle: refused, named."""
     from odv.errors import ParameterError
 
     with pytest.raises(ParameterError, match=key.split(".")[1] + ": must be > 0"):
         load_scenario("E2", [f"{key}=1e-310"])
-    load_scenario("E2", [f"{key}=1e-300"] if key != "virtual_object.mass" else [])
+    load_scenario("E2", [f"{key}=1e-300"])
 
 
-@pytest.mark.parametrize("key", ["observer.inertia_B", "virtual_object.inertia_G"])
-def test_a_subnormal_inertia_is_refused(key):
-    """An inertia whose principal values are subnormal is zero inside the flushed cycle, as a
-    subnormal mass: refused, named."""
+@pytest.mark.parametrize(("key", "low", "rule"), [
+    ("virtual_object.mass", "1e-6", "mass: must be in"),
+    ("observer.mass", "1e-6", "mass: must be in"),
+    ("virtual_object.inertia_G", "[1e-12, 1e-12, 1e-12]", "inertia_G: principal moments"),
+    ("observer.inertia_B", "[1e-12, 1e-12, 1e-12]", "inertia_B: principal moments"),
+])
+def test_a_body_lighter_than_a_milligram_is_refused(key, low, rule):
+    """Masses and moments far below any body's, subnormal (zero in the flushed cycle) or not
+    (1e-300 kg overflowed the virtual model's first step), are refused, named; a milligram
+    (and its 1e-12 kg m^2) is accepted."""
     from odv.errors import ParameterError
 
-    with pytest.raises(ParameterError, match=key.split(".")[1] + ": must be positive definite"):
-        load_scenario("E2", [f"{key}=[1e-310, 1e-310, 1e-310]"])
-    load_scenario("E2", [f"{key}=[1e-300, 1e-300, 1e-300]"])
+    tiny = "1e-300" if "mass" in key else "[1e-300, 1e-300, 1e-300]"
+    sub = "1e-310" if "mass" in key else "[1e-310, 1e-310, 1e-310]"
+    for value in (tiny, sub):
+        with pytest.raises(ParameterError, match=rule if value == tiny or "mass" in key
+                           else "must be positive definite"):
+            load_scenario("E2", [f"{key}={value}"])
+    load_scenario("E2", [f"{key}={low}"])

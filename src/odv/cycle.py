@@ -25,7 +25,9 @@ sample that is not finite or is absurd (|q| > ``MAX_ABS_Q`` rad, |qd| > ``MAX_AB
 wrench component above ``MAX_ABS_WRENCH``) is not used: the observer and the virtual model
 hold, the controller gives its safe output (odv.control.task_space.controller_fallback) and
 the sample is counted in ``bad_samples``. The torque that leaves is always finite and within
-the robot's limits.
+the robot's limits. A missing reading is a NaN: a numpy masked array of float64 goes into
+the compiled call as its data (the mask is not looked at on that path, which costs nothing
+for the plain arrays a driver passes).
 """
 
 from __future__ import annotations

@@ -157,6 +157,25 @@ def inertia(key: str, value: object) -> np.ndarray:
     return M
 
 
+#: the lightest body odv integrates or compensates (kg) and its smallest principal moment of
+#: inertia (kg m^2): a milligram, and a 1 mg sphere of 3 mm (1e-12); lighter ones are typos
+#: that overflow the virtual model's first step (F / m) or vanish in the observer's terms
+MIN_BODY_MASS = 1e-6
+MIN_BODY_MOMENT = 1e-12
+
+
+def body_mass(key: str, value: object) -> float:
+    """A body's mass in [MIN_BODY_MASS, 1e4] kg."""
+    return in_range(key, value, MIN_BODY_MASS, 1e4, "kg")
+
+
+def moments_at_least(key: str, M: np.ndarray, value: object,
+                     low: float = MIN_BODY_MOMENT) -> None:
+    """Every principal moment of the inertia ``M`` at least ``low`` (kg m^2)."""
+    if float(np.linalg.eigvalsh(M)[0]) < low:
+        raise ParameterError(key, f"principal moments must be >= {low:g} kg m^2", value)
+
+
 def _diag(key: str, value: object) -> np.ndarray:
     v = finite_array(key, value, (3,))
     M = np.diag(v)

@@ -97,8 +97,9 @@ class ObserverParams:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "mass", val.positive("mass", self.mass, "kg"))
+        set_(self, "mass", val.body_mass("mass", self.mass))
         set_(self, "inertia_B", val.inertia("inertia_B", self.inertia_B))
+        val.moments_at_least("inertia_B", np.asarray(self.inertia_B), self.inertia_B)
         R = val.finite_array("R_EB", self.R_EB, (3, 3))
         if not is_rotation(R, tol=1e-6):
             raise ParameterError("R_EB", "must be a rotation matrix (orthonormal, det +1)",

@@ -69,8 +69,9 @@ class VirtualObjectParams:
 
     def __post_init__(self) -> None:
         s = object.__setattr__
-        s(self, "mass", V.positive("mass", self.mass, "kg"))
+        s(self, "mass", V.body_mass("mass", self.mass))
         s(self, "inertia_G", _inertia("inertia_G", self.inertia_G))
+        V.moments_at_least("inertia_G", np.asarray(self.inertia_G), self.inertia_G)
         for name in ("K_P", "D_P", "K_Theta", "D_Theta"):
             s(self, name, V.psd(name, getattr(self, name)))
         s(self, "gravity_v", V.finite_array("gravity_v", self.gravity_v, (3,)))
