@@ -112,8 +112,8 @@ def test_a_subnormal_positive_parameter_is_refused(key):
 
 
 @pytest.mark.parametrize(("key", "low", "rule"), [
-    ("virtual_object.mass", "1e-6", "mass: must be in"),
-    ("observer.mass", "1e-6", "mass: must be in"),
+    ("virtual_object.mass", "1e-6", "mass: must be >= 1e-06 kg"),
+    ("observer.mass", "1e-6", "mass: must be >= 1e-06 kg"),
     ("virtual_object.inertia_G", "[1e-12, 1e-12, 1e-12]", "inertia_G: principal moments"),
     ("observer.inertia_B", "[1e-12, 1e-12, 1e-12]", "inertia_B: principal moments"),
 ])
@@ -125,8 +125,9 @@ def test_a_body_lighter_than_a_milligram_is_refused(key, low, rule):
 
     tiny = "1e-300" if "mass" in key else "[1e-300, 1e-300, 1e-300]"
     sub = "1e-310" if "mass" in key else "[1e-310, 1e-310, 1e-310]"
-    for value in (tiny, sub):
-        with pytest.raises(ParameterError, match=rule if value == tiny or "mass" in key
-                           else "must be positive definite"):
-            load_scenario("E2", [f"{key}={value}"])
+    with pytest.raises(ParameterError, match=rule):
+        load_scenario("E2", [f"{key}={tiny}"])
+    with pytest.raises(ParameterError, match="must be > 0 kg and a normal" if "mass" in key
+                       else "must be positive definite"):
+        load_scenario("E2", [f"{key}={sub}"])
     load_scenario("E2", [f"{key}={low}"])

@@ -165,8 +165,11 @@ MIN_BODY_MOMENT = 1e-12
 
 
 def body_mass(key: str, value: object) -> float:
-    """A body's mass in [MIN_BODY_MASS, 1e4] kg."""
-    return in_range(key, value, MIN_BODY_MASS, 1e4, "kg")
+    """A body's mass (kg): > 0, and at least MIN_BODY_MASS."""
+    x = positive(key, value, "kg")
+    if x < MIN_BODY_MASS:
+        raise ParameterError(key, f"must be >= {MIN_BODY_MASS:g} kg (a milligram)", value)
+    return x
 
 
 def moments_at_least(key: str, M: np.ndarray, value: object,
