@@ -154,5 +154,12 @@ def test_the_layout_figure_command_draws_and_its_help_writes_nothing(tmp_path, m
     with pytest.raises(SystemExit) as exit_:
         main(["--help"])
     assert exit_.value.code == 0 and not list(tmp_path.iterdir())  # no '--help.png'
+    for bad in (str(tmp_path), str(tmp_path / "layout"), str(tmp_path / "d.png")):
+        (tmp_path / "d.png").mkdir(exist_ok=True)
+        with pytest.raises(SystemExit) as exit_:
+            main([bad])  # a directory, no image suffix (matplotlib would write layout.png)
+        assert exit_.value.code == 2
+    (tmp_path / "d.png").rmdir()
+    assert not list(tmp_path.iterdir())
     assert main([str(tmp_path / "layout.png")]) == 0
     assert (tmp_path / "layout.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

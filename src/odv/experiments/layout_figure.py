@@ -102,7 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("path", nargs="?", default="docs/figures/layout.png",
                         help="the image to write (PNG, SVG, ...; default %(default)s)")
     args = parser.parse_args(argv)
-    print(f"wrote {draw_layout(args.path)}")
+    path = Path(args.path)
+    if path.suffix.lower() not in (".png", ".svg", ".pdf"):  # matplotlib would add .png
+        parser.error(f"{args.path}: must end in .png, .svg or .pdf")
+    if path.is_dir():
+        parser.error(f"{args.path}: is a directory")
+    print(f"wrote {draw_layout(path)}")
     return 0
 
 
