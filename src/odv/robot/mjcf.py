@@ -26,7 +26,7 @@ import mujoco
 
 from odv.errors import ParameterError
 
-__all__ = ["adapt_arm"]
+__all__ = ["adapt_arm", "add_held_object"]
 
 _ARM_JOINTS = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
 
@@ -84,14 +84,21 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
             for i in motors:
                 ctrl[i] = 0.0
             key.ctrl = ctrl
-    obj = body.add_body(name="object", pos=[0.0, 0.0, 0.0])
+    add_held_object(spec, body)
+    return names
+
+
+def add_held_object(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> None:
+    """The body ``object`` fixed to ``flange`` at its origin (its frame is E) with the sites
+    E, B, G, H and a placeholder inertial the simulator overwrites, and the F/T sensors
+    ``ft_force``/``ft_torque`` at E (as odv's own model files have them: docs/robots.md)."""
+    obj = flange.add_body(name="object", pos=[0.0, 0.0, 0.0])
     obj.mass, obj.inertia, obj.explicitinertial = 0.001, [1e-6, 1e-6, 1e-6], True
     for site in ("E", "B", "G", "H"):
         obj.add_site(name=site, pos=[0.0, 0.0, 0.0])
     for sensor, kind in (("ft_force", mujoco.mjtSensor.mjSENS_FORCE),
                          ("ft_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
         spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="E")
-    return names
 
 
 def _torque_limit(joint: mujoco.MjsJoint, actuator: mujoco.MjsActuator | None

@@ -24,6 +24,7 @@ from pathlib import Path
 import mujoco
 
 from odv.errors import ParameterError
+from odv.robot.mjcf import add_held_object
 
 __all__ = ["load_urdf", "flange_link"]
 
@@ -68,13 +69,7 @@ def load_urdf(path: str, flange: str | None = None) -> mujoco.MjModel:
     body = spec.body(name)
     if body is None:
         raise ParameterError("site", "no such link in the URDF (the flange)", name)
-    obj = body.add_body(name="object", pos=[0.0, 0.0, 0.0])
-    obj.mass, obj.inertia, obj.explicitinertial = 0.001, [1e-6, 1e-6, 1e-6], True
-    for site in ("E", "B", "G", "H"):
-        obj.add_site(name=site, pos=[0.0, 0.0, 0.0])
-    for sensor, kind in (("ft_force", mujoco.mjtSensor.mjSENS_FORCE),
-                         ("ft_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
-        spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="E")
+    add_held_object(spec, body)
     model = spec.compile()
     for j in range(model.njnt):
         kind = int(model.jnt_type[j])
