@@ -435,15 +435,17 @@ def test_kernel_called_from_compiled_code_with_offsets_is_the_block():
     np.testing.assert_array_equal(a.S[kernel.S_R_OB:kernel.S_R_OB + 9], b.R_OB.ravel())
 
 
+@pytest.mark.parametrize("value", [np.nan, 1e308, 1e6])
 @pytest.mark.parametrize("arg", range(4))
-def test_a_sample_that_is_not_finite_is_refused_and_the_state_kept(arg):
-    """A NaN in one sample made every later estimate NaN (the filter state held it)."""
+def test_a_sample_that_is_not_finite_or_absurd_is_refused_and_the_state_kept(arg, value):
+    """A NaN in one sample made every later estimate NaN (the filter state held it); a
+    finite glitch (w = 1e308 rad/s) overflowed it the same way."""
     obs = HandlingWrenchObserver(ObserverParams(), DT)
     obs.reset(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(6))
     good = [np.zeros(6), np.eye(3), np.zeros(3), np.zeros(3)]
     first = obs.step(*good)
     bad = [a.copy() for a in good]
-    bad[arg].flat[1] = np.nan
+    bad[arg].flat[1] = value
     with pytest.raises(ParameterError) as err:
         obs.step(*bad)
     assert err.value.key == ("F_m_E", "R_OE", "v_OE_O", "w_OE_O")[arg]

@@ -471,9 +471,9 @@ def test_kernel_called_from_compiled_code_with_an_offset_is_the_block():
     np.testing.assert_array_equal(a.S[kernel.S_Y:kernel.S_Y + 3], b.p_OG)
 
 
-@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_a_wrench_that_is_not_finite_is_refused_and_the_state_kept(bad):
-    """A NaN wrench made the state NaN for good."""
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e308, -1e6])
+def test_a_wrench_that_is_not_finite_or_absurd_is_refused_and_the_state_kept(bad):
+    """A NaN wrench made the state NaN for good (an absurd one overflowed it)."""
     m = VirtualModel(free(), DT)
     m.reset(np.eye(3), np.zeros(3))
     F = np.zeros(6)

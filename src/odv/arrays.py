@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from odv.errors import ParameterError
 
-__all__ = ["Layout", "float_array", "require_finite"]
+__all__ = ["Layout", "float_array", "require_sample"]
 
 
 class Layout:
@@ -89,10 +89,10 @@ def _flat(value: list | tuple) -> list:
     return out
 
 
-def require_finite(*named: tuple[str, NDArray[np.float64]]) -> None:
-    """Refuse a sample with a value that is not finite, naming it: a block's state would
-    hold the NaN from then on."""
-    for key, a in named:
-        if not np.isfinite(a).all():
-            raise ParameterError(key, "must be finite (a NaN or inf stays in the block's "
-                                 "state)", a)
+def require_sample(*named: tuple[str, NDArray[np.float64], float]) -> None:
+    """Refuse a sample with a value that is not finite or beyond its bound (key, array,
+    bound), naming it: a block's state would hold the NaN (or the overflow) from then on."""
+    for key, a, bound in named:
+        if not float(np.abs(a).max()) <= bound:  # False for NaN
+            raise ParameterError(key, f"must be finite and within +-{bound:g} (a NaN, inf or "
+                                 "absurd value stays in the block's state)", a)

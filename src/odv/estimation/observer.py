@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
-from odv.arrays import float_array, require_finite
+from odv.arrays import float_array, require_sample
 from odv.errors import ParameterError
 from odv.estimation import kernel as K
 from odv.estimation.filters import (
@@ -56,6 +56,12 @@ _ROD_R_EB = ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0), (-1.0, 0.0, 0.0))
 _ROD_P_EB_E = (0.0, -0.342, 0.0)
 
 METHODS = ("dob", "easy")
+#: the bounds of a sample :meth:`HandlingWrenchObserver.step` takes: a wrist sensor's wrench
+#: (N, N m; as odv.cycle's), the speed of E (m/s) and its angular rate (rad/s). Beyond them a
+#: reading is a glitch, not a measurement: refused, it would overflow the filters' states
+MAX_ABS_WRENCH = 1.0e5
+MAX_ABS_SPEED = 1.0e3
+MAX_ABS_RATE = 1.0e3
 
 
 def _per_channel(key: str, value: object) -> Array:
@@ -242,14 +248,17 @@ class HandlingWrenchObserver:
 
         Returns ^B F_hat_Ba (6,): the operator's wrench moved to B, in B (eq. 19). Inputs are
         any array-likes of shapes (6,), (3, 3), (3,), (3,); a wrong shape, or a value that is
-        not finite (the estimate would be NaN from then on: odv.cycle.ControlCycle holds on
-        such a sample instead), raises ParameterError (a ValueError) naming the argument.
+        not finite or beyond MAX_ABS_WRENCH, a rotation's entries, MAX_ABS_SPEED or
+        MAX_ABS_RATE (the estimate would be NaN or overflow from then on:
+        odv.cycle.ControlCycle holds on such a sample instead), raises ParameterError (a
+        ValueError) naming the argument.
         """
         F = float_array("F_m_E", F_m_E, (6,))
         R = float_array("R_OE", R_OE, (3, 3))
         v = float_array("v_OE_O", v_OE_O, (3,))
         w = float_array("w_OE_O", w_OE_O, (3,))
-        require_finite(("F_m_E", F), ("R_OE", R), ("v_OE_O", v), ("w_OE_O", w))
+        require_sample(("F_m_E", F, MAX_ABS_WRENCH), ("R_OE", R, 1.0 + 1e-6),
+                       ("v_OE_O", v, MAX_ABS_SPEED), ("w_OE_O", w, MAX_ABS_RATE))
         v0, v1, v2 = v.tolist()
         w0, w1, w2 = w.tolist()
         S = self.S

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from odv.arrays import float_array, require_finite
+from odv.arrays import float_array, require_sample
 from odv.errors import ParameterError
 from odv.spatial import quat_from_R, shift_wrench
 from odv.validation import finite_array, positive
@@ -34,6 +34,10 @@ from odv.virtual import kernel as K
 from odv.virtual.params import VirtualObjectParams
 
 Array = NDArray[np.float64]
+
+#: the largest input wrench component (N, N m) :meth:`VirtualModel.step` takes: far beyond any
+#: operator's, a glitch that would overflow the state (odv.cycle refuses such samples too)
+MAX_ABS_INPUT = 1.0e5
 
 
 class PointState(NamedTuple):
@@ -190,7 +194,7 @@ class VirtualModel:
         naming the argument.
         """
         F = float_array("F_Ga_G", F_Ga_G, (6,))
-        require_finite(("F_Ga_G", F))
+        require_sample(("F_Ga_G", F, MAX_ABS_INPUT))
         K.vim_step(self.P, self.S, F, 0)
 
     def step_at_points(self, F_X_G: ArrayLike) -> None:
