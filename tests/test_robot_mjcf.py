@@ -110,3 +110,8 @@ def test_a_flange_that_cannot_be_one_is_a_one_line_error(tmp_path, edit, site, m
     path.write_text(edit(Path(ARM).read_text()))
     with pytest.raises(ParameterError, match=match):
         RobotModel(str(path), site=site)
+
+
+def test_a_body_of_a_file_that_already_has_the_object_is_not_a_flange():
+    with pytest.raises(ParameterError, match="name its sensor site"):
+        RobotModel("panda", site="link3")

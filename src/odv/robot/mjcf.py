@@ -40,9 +40,9 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
                              flange)
     if body == spec.worldbody:
         raise ParameterError("site", "the world is not a flange", flange)
-    if spec.body("object") is not None:
-        raise ParameterError("model", "has a body 'object' but no site E: add the site, or "
-                             "remove the body to name a flange", path)
+    if spec.body("object") is not None:  # odv's own kind of file: its sensor is a site
+        raise ParameterError("site", "not a site of this model, which already holds odv's "
+                             "object (body 'object'): name its sensor site (E)", flange)
     chain: list[mujoco.MjsJoint] = []
     b = body
     while b is not None and b != spec.worldbody:
