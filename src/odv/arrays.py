@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from odv.errors import ParameterError
 
-__all__ = ["Layout", "float_array", "require_sample"]
+__all__ = ["Layout", "float_array", "require_sample", "writable"]
 
 
 class Layout:
@@ -87,6 +87,12 @@ def _flat(value: list | tuple) -> list:
         else:
             out.append(v)
     return out
+
+
+def writable(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a``, or a copy of it when it is read-only: to numba a read-only array is another
+    type, and a compiled kernel would be compiled again for it."""
+    return a if a.flags.writeable else a.copy()
 
 
 def require_sample(*named: tuple[str, NDArray[np.float64], float]) -> None:

@@ -40,7 +40,7 @@ from numba import njit, typeof
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
-from odv.arrays import float_array
+from odv.arrays import float_array, writable
 from odv.control import passivity as PO
 from odv.control import task_space as TS
 from odv.control.task_space import MAX_ABS_Q, MAX_ABS_QD, ControllerParams, ModelFollowingController
@@ -190,10 +190,6 @@ def _bind_entry() -> Callable[..., int]:
         cycle_entry.compile((typeof(CI), typeof(v), typeof(v), typeof(v), typeof(v)))
         cycle_entry.disable_compile()
     return cycle_entry
-
-
-def _writable(a: Array) -> Array:
-    return a if a.flags.writeable else a.copy()
 
 
 def _not_ready(CI, q, qd, F, out) -> int:  # noqa: ANN001 - ControlCycle.step before reset()
@@ -442,9 +438,9 @@ class ControlCycle:
         """The inputs as writable float64 contiguous vectors; a ValueError naming the first
         one of a wrong shape or not numeric."""
         n = self._n
-        return (_writable(float_array("q_meas", q_meas, (n,))),
-                _writable(float_array("qd_meas", qd_meas, (n,))),
-                _writable(float_array("F_m_E_meas", F_m_E_meas, (6,))))
+        return (writable(float_array("q_meas", q_meas, (n,))),
+                writable(float_array("qd_meas", qd_meas, (n,))),
+                writable(float_array("F_m_E_meas", F_m_E_meas, (6,))))
 
     def _out(self, out: object) -> Array:
         """``out`` if it is a writable float64 contiguous vector of n, else a ValueError."""

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from odv.arrays import float_array
+from odv.arrays import float_array, writable
 from odv.errors import ParameterError
 from odv.robot import kernel as RK
 from odv.robot.mjcf import adapt_arm
@@ -102,9 +102,9 @@ class RobotModel:
         else:
             try:
                 self.model, site, chain = _load_mjcf(self.path, geometry, site)
+            except ParameterError:  # odv's own rules (odv.robot.mjcf)
+                raise
             except ValueError as err:  # MuJoCo's parser: one line
-                if isinstance(err, ParameterError):
-                    raise
                 raise ParameterError("model", f"MuJoCo cannot load it: {err}".splitlines()[0],
                                      self.path) from None
             joints = chain if joints is None else joints
@@ -244,10 +244,7 @@ class RobotModel:
         n = self.n
         qa = float_array("q", q, (n,))
         qda = np.zeros(n) if qd is None else float_array("qd", qd, (n,))
-        # writable: to numba a read-only array is another type, another compiled version
-        qa = qa if qa.flags.writeable else qa.copy()
-        qda = qda if qda.flags.writeable else qda.copy()
-        RK.robot_eval(self.RI, self.RW, qa, 0, qda, 0)
+        RK.robot_eval(self.RI, self.RW, writable(qa), 0, writable(qda), 0)
         W, o = self.RW, self.RI
         J = W[o[RK.I_J]:o[RK.I_J] + 6 * n].reshape(6, n).copy()
         return RobotState(
