@@ -20,11 +20,20 @@ the ``mujoco`` package installs as ``mjcb_time``, read around every stage of a s
 about a quarter of a small model's ``mj_step``). For context, ``constant torques`` once more
 with the timer on, as MuJoCo runs by default from Python.
 
+The floor, MuJoCo's own share of the closed loop: bare MuJoCo on the same motion, plus per
+control period the two MuJoCo evaluations the loop cannot do without, the end-of-period
+acceleration stage that gives the F/T sample under the torque of the period just ended
+(``mj_forwardSkip``, as odv.sim.loop) and the controller's nominal robot model at the joint
+state (odv.robot.kernel.robot_eval: MuJoCo's functions on a model separate from the plant).
+What the target leaves odv's own arithmetic (observer, virtual model, control law, the
+operator's hand, the sensor models, the log) is 1.5 x bare - floor, printed per period.
+
 For the breakdown, a further run: the closed loop's plant periods alone (odv.sim.loop.
 plant_period: MuJoCo with the operator's hand, F/T sensor, encoders) under the torques the
 control cycle computed (recorded), so that loop - plant periods = control cycle + log.
 
-The five runs (closed loop, constant, same motion, plant periods, constant timed) are repeated
+The six runs (closed loop, constant, same motion, floor, plant periods, constant timed) are
+repeated
 ``--pairs``
 times per robot, rotating the order; the ratios are taken within each repetition (same moment
 of the shared machine) and reported as median [min, max]. The closed-loop time is
@@ -46,6 +55,7 @@ from numba import njit
 
 from odv.cycle import cycle_step
 from odv.robot.ccall import ccall, i64_array
+from odv.robot.kernel import robot_eval
 from odv.sim import kernels as SK
 from odv.sim import loop as SL
 
@@ -79,6 +89,30 @@ def _replay(step, m, d, ctrl, xfrc, act, body, u_ctrl, u_xfrc, clock):
         for i in range(6):
             xfrc[body, i] = u_xfrc[k, i]
         ccall(step, (m, d))
+    c[0] = saved
+
+
+@njit
+def _floor(step, fwdskip, m, d, ctrl, xfrc, act, body, u_ctrl, u_xfrc, clock, substeps, qadr,
+           dadr, qpos, qvel, RI, RW, q, qd):
+    """_replay, and after each control period's ``substeps`` physics steps the plant's
+    end-of-period acceleration stage (mjSTAGE_VEL skipped, as SL.plant_period) and the
+    nominal robot model at the plant's joint state (the controller's MuJoCo work)."""
+    c = i64_array(clock, 1)
+    saved = c[0]
+    c[0] = 0
+    for k in range(u_ctrl.shape[0]):
+        for i in range(act.size):
+            ctrl[act[i]] = u_ctrl[k, i]
+        for i in range(6):
+            xfrc[body, i] = u_xfrc[k, i]
+        ccall(step, (m, d))
+        if (k + 1) % substeps == 0:
+            ccall(fwdskip, (m, d, np.int32(2), np.int32(0)))
+            for i in range(q.size):
+                q[i] = qpos[qadr[i]]
+                qd[i] = qvel[dadr[i]]
+            robot_eval(RI, RW, q, 0, qd, 0)
     c[0] = saved
 
 
@@ -227,6 +261,20 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         _replay(step, ma, da, d.ctrl, d.xfrc_applied, act, body, u_ctrl, u_xfrc, clock)
         return time.perf_counter() - t
 
+    robot = prepare(sc).cycle.robot  # the controller's nominal model, its own MjData
+    qadr = np.asarray(plant._qadr, dtype=np.int64)
+    dadr = np.asarray(plant._dadr, dtype=np.int64)
+    q_f, qd_f = np.zeros(plant.n), np.zeros(plant.n)
+
+    def floor():
+        plant.reset()
+        t = time.perf_counter()
+        _floor(step, function_address("mj_forwardSkip"), ma, da, d.ctrl, d.xfrc_applied, act,
+               body, u_ctrl, u_xfrc, clock, rp.substeps, qadr, dadr, d.qpos, d.qvel,
+               robot.RI, robot.RW, q_f, qd_f)
+        return time.perf_counter() - t
+
+    floor()
     bare_constant()
     bare_timed()
     bare_motion()  # compile both loops (and check the replay below)
@@ -257,7 +305,7 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         return dt
 
     runs = {"closed": closed, "constant": bare_constant, "motion": bare_motion,
-            "plant": plant_only, "timed": bare_timed}
+            "floor": floor, "plant": plant_only, "timed": bare_timed}
     order = list(runs)
     T: dict[str, list[float]] = {k: [] for k in runs}
     for i in range(pairs):
@@ -266,8 +314,11 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
             T[key].append(runs[key]())
     tc, tb, tm, tp, tt = (np.array(T[k]) for k in ("closed", "constant", "motion", "plant",
                                                     "timed"))
-    tl = np.array(loops)
+    tl, tf = np.array(loops), np.array(T["floor"])
     r_const, r_motion = _stats(tc / tb), _stats(tc / tm)
+    # what 1.5 x bare leaves odv's own arithmetic per control period, after the floor
+    left_const = (TARGET * tb - tf) / rp.n_steps
+    left_motion = (TARGET * tm - tf) / rp.n_steps
     return {
         "scenario": name, "robot": sc.robot.model, "joints": int(plant.n),
         "duration_s": rp.duration, "control_steps": rp.n_steps, "physics_steps": n_phys,
@@ -282,6 +333,12 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         "ratio_vs_bare_constant": r_const, "ratio_vs_bare_same_motion": r_motion,
         "ratio_loop_vs_bare_constant": _stats(tl / tb),
         "ratio_loop_vs_bare_same_motion": _stats(tl / tm),
+        "mujoco_floor_s": _stats(tf),
+        "ratio_mujoco_floor_vs_bare_constant": _stats(tf / tb),
+        "ratio_mujoco_floor_vs_bare_same_motion": _stats(tf / tm),
+        "target_leaves_per_period_vs_bare_constant_s": _stats(left_const),
+        "target_leaves_per_period_vs_bare_same_motion_s": _stats(left_motion),
+        "odv_own_work_per_period_s": _stats((tl - tf) / rp.n_steps),
         "plant_periods_only_s": _stats(tp),
         "plant_periods_only_max_abs_q_error": float(max(plant_err)),
         "ratio_plant_periods_vs_bare_constant": _stats(tp / tb),
@@ -329,6 +386,10 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"| {head}, compiled loop only, vs bare constant torques | "
               f"{ms(r['closed_loop_compiled_loop_s'])} | {ms(r['bare_constant_s'])} | "
               f"{ratio(r['ratio_loop_vs_bare_constant'])} | |")
+        print(f"| {head}, MuJoCo's own work alone (same motion, the end-of-period F/T "
+              f"evaluation, the nominal robot model), vs bare constant torques | "
+              f"{ms(r['mujoco_floor_s'])} | {ms(r['bare_constant_s'])} | "
+              f"{ratio(r['ratio_mujoco_floor_vs_bare_constant'])} | |")
         print(f"| {head}, plant periods only (recorded torques), vs bare constant torques | "
               f"{ms(r['plant_periods_only_s'])} | {ms(r['bare_constant_s'])} | "
               f"{ratio(r['ratio_plant_periods_vs_bare_constant'])} | |")
@@ -349,6 +410,17 @@ def main(argv: list[str] | None = None) -> dict:
               f"replay ends at the closed "
               f"loop's joint state to {r['replay_max_abs_joint_state_error']:.1e}, the plant "
               f"periods to {r['plant_periods_only_max_abs_q_error']:.1e}")
+        us = {k: r[k]["median"] * 1e6 for k in (
+            "target_leaves_per_period_vs_bare_constant_s",
+            "target_leaves_per_period_vs_bare_same_motion_s", "odv_own_work_per_period_s")}
+        print(f"{r['scenario']}: MuJoCo's own work is "
+              f"{r['ratio_mujoco_floor_vs_bare_constant']['median']:.2f} x bare constant "
+              f"torques ({r['ratio_mujoco_floor_vs_bare_same_motion']['median']:.2f} x the same"
+              f" motion); {TARGET} x bare leaves odv's own arithmetic "
+              f"{us['target_leaves_per_period_vs_bare_constant_s']:.2f} us per control period "
+              f"({us['target_leaves_per_period_vs_bare_same_motion_s']:.2f} us against the "
+              f"same motion), where its compiled loop spends "
+              f"{us['odv_own_work_per_period_s']:.2f} us (loop - floor)")
         print(f"{r['scenario']}: target closed loop <= {TARGET} x bare MuJoCo (constant "
               f"torques): {'met' if r['target_met'] else 'NOT met'} "
               f"({r['ratio_vs_bare_constant']['median']:.2f}); against the same motion: "
