@@ -1,5 +1,6 @@
-"""An MJCF arm as MuJoCo users write them loads by naming its flange body: odv adds the torque
-motors, the held object and the F/T sensor (odv.robot.mjcf).
+"""An MJCF arm as MuJoCo users write them loads by naming its flange, a body or a site (MuJoCo
+Menagerie's ``attachment_site``): odv adds the torque motors, the held object and the F/T
+sensor (odv.robot.mjcf).
 
 The fixture (tests/fixtures/mjcf/arm6_servos.xml) is a six-joint arm driven by position
 servos, with a two-finger gripper beyond the flange body ``hand`` and a keyframe of position
@@ -110,6 +111,54 @@ def test_a_flange_that_cannot_be_one_is_a_one_line_error(tmp_path, edit, site, m
     path.write_text(edit(Path(ARM).read_text()))
     with pytest.raises(ParameterError, match=match):
         RobotModel(str(path), site=site)
+
+
+# a flange site as MuJoCo Menagerie's arms have one: offset and turned from the last body's
+# frame, inside a <frame>; and one joint driven by a torque motor already (gear 2)
+_SITE = ('<frame pos="0 0 0.08" euler="0 0 0.5">'
+         '<site name="attachment_site" pos="0.01 0 0.02" euler="0.3 -0.2 0"/></frame>')
+
+
+def _with_site(tmp_path: Path) -> str:
+    text = Path(ARM).read_text().replace(
+        '<body name="left_finger"', _SITE + '<body name="left_finger"', 1).replace(
+        '<position name="a3" class="arm" joint="j3" ctrlrange="-2.5 2.5"/>',
+        '<motor name="a3" joint="j3" gear="2" ctrlrange="-20 20"/>')
+    path = tmp_path / "arm_site.xml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_a_flange_site_is_e_and_a_torque_motor_keeps_its_limit(tmp_path):
+    """E is the site's frame wherever the arm is (against MuJoCo on the file as written), the
+    motor's limit is its control range times its gear, and the sensor at the site reads a
+    held object's weight by statics."""
+    path = _with_site(tmp_path)
+    r = RobotModel(path, site="attachment_site")
+    assert r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    np.testing.assert_array_equal(r.tau_max, [60.0, 60.0, 40.0, 12.0, 10.0, 10.0])
+    m0 = mujoco.MjModel.from_xml_path(path)  # the file as written: its site
+    d0 = mujoco.MjData(m0)
+    qadr0 = [m0.joint(j).qposadr[0] for j in r.joint_names]
+    site = m0.site("attachment_site").id
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = rng.uniform(-1.5, 1.5, 6)
+        d0.qpos[qadr0] = q
+        mujoco.mj_kinematics(m0, d0)
+        st = r.evaluate(q)
+        np.testing.assert_allclose(st.p_OE, d0.site_xpos[site], atol=1e-12)
+        np.testing.assert_allclose(st.R_OE, d0.site_xmat[site].reshape(3, 3), atol=1e-12)
+    p = Plant(path, site="attachment_site")
+    p.set_object_inertial(1.5, [0.0, 0.0, 0.0], [1e-4, 1e-4, 1e-4], np.eye(3))
+    p.hold_still()
+    p.step(2000)  # the gripper's fingers sag into their servos' equilibrium
+    p.hold_still()
+    p.step(400)
+    R_OE = p.pose_OE()[0]
+    # to 2e-5 of the weight: the fingers still creep at about 1e-4 rad/s
+    np.testing.assert_allclose(p.sensor_wrench_E()[:3], R_OE.T @ [0, 0, 1.5 * G], atol=3e-4)
+    assert not p.has_warnings()
 
 
 def test_a_body_of_a_file_that_already_has_the_object_is_not_a_flange():

@@ -1,20 +1,22 @@
-"""Any MJCF arm as odv's kind of model: name its flange body, odv adds the rest.
+"""Any MJCF arm as odv's kind of model: name its flange, odv adds the rest.
 
 The arms researchers have come as MJCF files written for MuJoCo (a robot maker's, MuJoCo
 Menagerie's, a lab's own), driven by position servos, without a wrist sensor or a held
-object. Where such a file has no site named as the scenario's ``[robot] site`` but a body of
-that name, the body is the flange, and odv adds what its own model files carry (docs/robots.md),
-as it does for a URDF (odv.robot.urdf):
+object. Where such a file (one without odv's body ``object``) has a site named as the
+scenario's ``[robot] site`` (MuJoCo Menagerie's ``attachment_site`` on the flange), or a body
+of that name, that is the flange: the sensor frame E is the site's frame, or the body's. odv
+then adds what its own model files carry (docs/robots.md), as it does for a URDF
+(odv.robot.urdf):
 
 * one torque motor per hinge or slide joint between the world and the flange (gear 1,
   ``ctrlrange`` +-the joint's torque limit): an actuator that drove such a joint becomes that
   motor; the limit is the joint's ``actuatorfrcrange``, else the actuator's ``forcerange``
-  (the smaller side, so that the range is symmetric), else the file is refused naming the
+  (the smaller side, so that the range is symmetric), else, for an actuator that already is
+  a torque motor, its ``ctrlrange`` times its gear; else the file is refused naming the
   joint. The keyframes' controls of those motors are set to zero (a position target is not a
   torque). Other actuators (a gripper's) are left as they are: they hold their targets;
-* the held object: a body ``object`` fixed to the flange at its origin, its frame the
-  flange's (= the sensor frame E), with the sites E, B, G, H and a placeholder inertial the
-  simulator overwrites;
+* the held object: a body ``object`` fixed to the flange at E, its frame E, with the sites
+  E, B, G, H and a placeholder inertial the simulator overwrites;
 * the F/T sensor: MuJoCo ``force``/``torque`` sensors ``ft_force``/``ft_torque`` at site E.
 
 The controlled joints are then the chain's, in order from the world to the flange.
@@ -32,9 +34,11 @@ _ARM_JOINTS = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
 
 
 def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
-    """Give ``spec`` odv's conventions with the body ``flange`` as the flange (module doc);
-    returns the controlled joints' names, from the world to the flange."""
-    body = spec.body(flange)
+    """Give ``spec`` odv's conventions with the site or body ``flange`` as the flange, E at
+    its frame (module doc); returns the controlled joints' names, from the world to the
+    flange."""
+    site = spec.site(flange)
+    body = site.parent if site is not None else spec.body(flange)
     if body is None:
         raise ParameterError("site", "no such site, nor a body of that name (the flange)",
                              flange)
@@ -43,6 +47,10 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
     if spec.body("object") is not None:  # odv's own kind of file: its sensor is a site
         raise ParameterError("site", "not a site of this model, which already holds odv's "
                              "object (body 'object'): name its sensor site (E)", flange)
+    pos, quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+    if site is not None:  # its pose in its body as MuJoCo compiles it (a frame, euler, ...)
+        m = spec.compile()
+        pos, quat = m.site(flange).pos.tolist(), m.site(flange).quat.tolist()
     chain: list[mujoco.MjsJoint] = []
     b = body
     while b is not None and b != spec.worldbody:
@@ -84,15 +92,18 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
             for i in motors:
                 ctrl[i] = 0.0
             key.ctrl = ctrl
-    add_held_object(spec, body)
+    add_held_object(spec, body, pos, quat)
     return names
 
 
-def add_held_object(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> None:
-    """The body ``object`` fixed to ``flange`` at its origin (its frame is E) with the sites
-    E, B, G, H and a placeholder inertial the simulator overwrites, and the F/T sensors
-    ``ft_force``/``ft_torque`` at E (as odv's own model files have them: docs/robots.md)."""
-    obj = flange.add_body(name="object", pos=[0.0, 0.0, 0.0])
+def add_held_object(spec: mujoco.MjSpec, flange: mujoco.MjsBody,
+                    pos: list[float] | None = None, quat: list[float] | None = None) -> None:
+    """The body ``object`` fixed to ``flange`` at ``pos``, ``quat`` in it (default: its
+    origin and axes; the object's frame is E) with the sites E, B, G, H and a placeholder
+    inertial the simulator overwrites, and the F/T sensors ``ft_force``/``ft_torque`` at E
+    (as odv's own model files have them: docs/robots.md)."""
+    obj = flange.add_body(name="object", pos=pos or [0.0, 0.0, 0.0],
+                          quat=quat or [1.0, 0.0, 0.0, 0.0])
     obj.mass, obj.inertia, obj.explicitinertial = 0.001, [1e-6, 1e-6, 1e-6], True
     for site in ("E", "B", "G", "H"):
         obj.add_site(name=site, pos=[0.0, 0.0, 0.0])
@@ -107,8 +118,18 @@ def _torque_limit(joint: mujoco.MjsJoint, actuator: mujoco.MjsActuator | None
     lo, hi = joint.actfrcrange
     if joint.actfrclimited != mujoco.mjtLimited.mjLIMITED_FALSE and lo < 0.0 < hi:
         return float(min(-lo, hi))
-    if actuator is not None and actuator.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
+    if actuator is None:
+        return None
+    if actuator.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
         lo, hi = actuator.forcerange
         if lo < 0.0 < hi:
             return float(min(-lo, hi))
+    motor = (actuator.gaintype == mujoco.mjtGain.mjGAIN_FIXED
+             and actuator.biastype == mujoco.mjtBias.mjBIAS_NONE
+             and actuator.dyntype == mujoco.mjtDyn.mjDYN_NONE and actuator.gainprm[0] == 1.0)
+    if motor and actuator.ctrllimited != mujoco.mjtLimited.mjLIMITED_FALSE:
+        lo, hi = actuator.ctrlrange  # a torque motor already: its control is gear x torque
+        gear = abs(actuator.gear[0])
+        if lo < 0.0 < hi and gear > 0.0:
+            return float(min(-lo, hi) * gear)
     return None

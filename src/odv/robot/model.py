@@ -278,7 +278,7 @@ _COMPILED: dict[tuple[str, int, int, bool, str], _Loaded] = {}
 
 class _Loaded(NamedTuple):
     model: mujoco.MjModel
-    site: str  #: the sensor's site: ``site``, or E on the flange body of that name
+    site: str  #: the sensor's site: ``site``, or E at the flange (site or body) of that name
     joints: tuple[str, ...] | None  #: the flange's chain (odv.robot.mjcf), or None
 
 
@@ -294,11 +294,14 @@ def _load_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
 
 
 def _arm_spec(path: str, site: str) -> tuple[mujoco.MjSpec, str, tuple[str, ...] | None]:
-    """The file's spec; with no site ``site`` but a body of that name, the body is the flange
-    and odv's conventions are added (odv.robot.mjcf): then the site is E and the joints are
-    the flange's chain."""
+    """The file's spec. A file without odv's body ``object``, with a site or a body named
+    ``site``: that is the flange and odv's conventions are added (odv.robot.mjcf); then the
+    site is E and the joints are the flange's chain. A body of odv's own kind of file names
+    no sensor (adapt_arm says so)."""
     spec = mujoco.MjSpec.from_file(path)
     if spec.site(site) is None and spec.body(site) is not None:
+        return spec, "E", adapt_arm(spec, site, path)
+    if spec.site(site) is not None and spec.body("object") is None:
         return spec, "E", adapt_arm(spec, site, path)
     return spec, site, None
 
