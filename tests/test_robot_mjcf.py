@@ -161,6 +161,41 @@ def test_a_flange_site_is_e_and_a_torque_motor_keeps_its_limit(tmp_path):
     assert not p.has_warnings()
 
 
+def test_a_gripper_on_a_tendon_with_a_joint_equality_is_left_as_it_is(tmp_path):
+    """MuJoCo Menagerie's Panda hand: both fingers on one tendon actuator, coupled by a joint
+    equality. The chain's joints get the motors; the gripper keeps its servo, its tendon and
+    its equality, and the sensor reads a held object's weight by statics."""
+    text = Path(ARM).read_text().replace(
+        '<position name="grip_l" class="finger" joint="finger_l"/>\n'
+        '    <position name="grip_r" class="finger" joint="finger_r"/>',
+        '<general name="grip" tendon="split" ctrlrange="0 255" forcerange="-100 100" '
+        'gainprm="0.01568627451 0 0" biastype="affine" biasprm="0 -100 -10"/>')
+    assert 'tendon="split"' in text
+    text = text.replace("<actuator>", '<tendon><fixed name="split"><joint joint="finger_l" '
+                        'coef="0.5"/><joint joint="finger_r" coef="0.5"/></fixed></tendon>'
+                        '<equality><joint joint1="finger_l" joint2="finger_r"/></equality>'
+                        "<actuator>").replace('ctrl="0.3 0.6 -1.2 0.2 0.02 0.02"',
+                                              'ctrl="0.3 0.6 -1.2 0.2 128"')
+    path = tmp_path / "arm_tendon.xml"
+    path.write_text(text)
+    r = RobotModel(str(path), site="hand")
+    assert r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    p = Plant(str(path), site="hand")
+    m = p.model
+    grip = m.actuator("grip").id
+    assert m.actuator_trntype[grip] == mujoco.mjtTrn.mjTRN_TENDON
+    assert m.actuator_biastype[grip] == mujoco.mjtBias.mjBIAS_AFFINE and m.neq == 1
+    assert m.key("home").ctrl[grip] == 128.0
+    p.set_object_inertial(1.5, [0.0, 0.0, 0.0], [1e-4, 1e-4, 1e-4], np.eye(3))
+    p.hold_still()
+    p.step(2000)
+    p.hold_still()
+    p.step(400)
+    R_OE = p.pose_OE()[0]
+    np.testing.assert_allclose(p.sensor_wrench_E()[:3], R_OE.T @ [0, 0, 1.5 * G], atol=3e-4)
+    assert not p.has_warnings()
+
+
 def test_a_body_of_a_file_that_already_has_the_object_is_not_a_flange():
     with pytest.raises(ParameterError, match="name its sensor site"):
         RobotModel("panda", site="link3")
