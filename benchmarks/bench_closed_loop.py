@@ -339,6 +339,8 @@ def bench_robot(name: str, duration: float, pairs: int) -> dict:
         "target_leaves_per_period_vs_bare_constant_s": _stats(left_const),
         "target_leaves_per_period_vs_bare_same_motion_s": _stats(left_motion),
         "odv_own_work_per_period_s": _stats((tl - tf) / rp.n_steps),
+        "ratio_vs_mujoco_floor": _stats(tc / tf),
+        "ratio_loop_vs_mujoco_floor": _stats(tl / tf),
         "plant_periods_only_s": _stats(tp),
         "plant_periods_only_max_abs_q_error": float(max(plant_err)),
         "ratio_plant_periods_vs_bare_constant": _stats(tp / tb),
@@ -420,7 +422,9 @@ def main(argv: list[str] | None = None) -> dict:
               f"{us['target_leaves_per_period_vs_bare_constant_s']:.2f} us per control period "
               f"({us['target_leaves_per_period_vs_bare_same_motion_s']:.2f} us against the "
               f"same motion), where its compiled loop spends "
-              f"{us['odv_own_work_per_period_s']:.2f} us (loop - floor)")
+              f"{us['odv_own_work_per_period_s']:.2f} us (loop - floor); the closed loop is "
+              f"{r['ratio_vs_mujoco_floor']['median']:.2f} x that floor (the loop alone "
+              f"{r['ratio_loop_vs_mujoco_floor']['median']:.2f} x)")
         print(f"{r['scenario']}: target closed loop <= {TARGET} x bare MuJoCo (constant "
               f"torques): {'met' if r['target_met'] else 'NOT met'} "
               f"({r['ratio_vs_bare_constant']['median']:.2f}); against the same motion: "
