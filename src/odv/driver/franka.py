@@ -211,7 +211,7 @@ def check_model(robot: FrankaRobot, model: RobotModel) -> dict[str, float]:
     differences), ``gravity_Nm`` (max |g odv - g libfranka|) and ``gravity_max_Nm``."""
     s = robot.state
     q = np.asarray(s.q, dtype=float)
-    bare = RobotModel(model.path, model.joint_names, model.model.site(model.site_id).name)
+    bare = RobotModel(model.path, model.joint_names, model.site_name)
     st = bare.evaluate(q)
     armature = bare.model.dof_armature[bare.dadr]
     T = _T(s.O_T_EE)

@@ -209,7 +209,7 @@ def serve(scenario: Scenario, silence_ft_at: float | None = None,
     q0 = scenario.run.q0
     if q0 is None:  # the model file's "home" keyframe, as odv's own plant starts
         from odv.sim.plant import Plant
-        q0 = Plant(scenario.robot.model).q
+        q0 = Plant(scenario.robot.model, site=scenario.robot.site).q
     stop = stop or threading.Event()
     with NetFTEmulator(bias_offset=FT_OFFSET) as emulator, \
             MujocoSimulator(enable_visualization=False) as sim:

@@ -306,7 +306,8 @@ def animation_gif(result: RunResult, fps: int = 12, max_seconds: float | None = 
     from odv.robot.model import RobotModel
 
     log = result.log
-    robot = RobotModel(result.scenario.robot.model)
+    rb = result.scenario.robot
+    robot = RobotModel(rb.model, rb.joints, rb.site)
     bodies = [int(robot.model.jnt_bodyid[j]) for j in robot.joint_ids]
     dt = result.scenario.run.control_dt
     stride = max(1, int(round(1.0 / (fps * dt))))

@@ -94,6 +94,9 @@ class RobotModel:
     def __init__(self, path: str = "scara", joints: tuple[str, ...] | None = None,
                  site: str = "E", geometry: bool = False) -> None:
         self.path = model_path(path)
+        #: the ``site`` it was loaded with (the sensor's site, or the flange odv adapted the
+        #: file at): ``RobotModel(r.path, r.joint_names, r.site_name)`` loads it again
+        self.site_name = site
         if self.path.endswith(".urdf"):  # the flange link named by ``site`` carries E
             from odv.robot.urdf import load_urdf
 
