@@ -126,6 +126,65 @@ def test_a_jump_of_the_sequence_does_not_lock_the_stream_out():
         srv.close()
 
 
+def _started(emu: NetFTEmulator, wrench, status: int = 0) -> NetFTClient:
+    """A client of ``emu``, started on a first sample (``wrench``, ``status``)."""
+    import threading
+    import time
+
+    client = NetFTClient(NetFTConfig.from_url(emu.url + "&timeout=5"))
+
+    def stream() -> None:  # the emulator streams once asked; start() waits for a sample
+        while not emu.streaming:
+            time.sleep(0.001)
+        emu.publish(wrench, status)
+    th = threading.Thread(target=stream)
+    th.start()
+    try:
+        client.start()
+    finally:
+        th.join()
+    return client
+
+
+def _poll_until(sensor, timeout: float = 2.0) -> bool:
+    """Poll ``sensor`` until a new sample arrives (loopback: within microseconds)."""
+    import time
+
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        if sensor.poll():
+            return True
+        time.sleep(0.0002)
+    return False
+
+
+def test_a_sample_the_sensor_flags_is_no_wrench():
+    """A non-zero RDT status word is the sensor's own fault report (a saturated gauge, a
+    hardware error): that sample's counts were handed on as a healthy wrench. It is a new
+    sample with a NaN wrench (counted); the next healthy one is used again."""
+    w = np.array([1.0, -2.0, 3.0, 0.1, -0.2, 0.3])
+    with NetFTEmulator() as emu:
+        client = _started(emu, w)
+        try:
+            np.testing.assert_allclose(client.wrench, w, atol=1e-6)
+            seq0 = client.seq
+            emu.publish(5 * w, status=0x8000_0001)  # ATI: bit 31, an error; its counts still sent
+            assert client.wait(1.0)
+            assert np.isnan(client.wrench).all() and client.seq == seq0 + 1
+            assert client.status == 0x8000_0001 and client.bad_status == 1
+            emu.publish(2 * w)
+            assert client.wait(1.0)
+            np.testing.assert_allclose(client.wrench, 2 * w, atol=1e-6)
+            assert client.status == 0 and client.bad_status == 1 and client.received == 3
+            # mounted, a flagged sample is still no wrench at E
+            mounted = MountedSensor(client, SensorMount((0.0, 0.0, 0.05)))
+            emu.publish(w, status=4)
+            assert _poll_until(mounted)
+            assert np.isnan(mounted.wrench).all() and client.bad_status == 2
+        finally:
+            client.close()
+
+
 @pytest.mark.parametrize("url, key", [("http://1.2.3.4", "ft"), ("netft://h?cpf=x", "ft: cpf"),
                                       ("netft://h?foo=1", "ft"), ("netft://h?cpt=-1",
                                                                    "counts_per_torque"),
@@ -493,3 +552,123 @@ def test_odv_run_on_the_simulator_writes_the_logs(tmp_path):
     data = np.loadtxt(tmp_path / "driver.csv", delimiter=",", skiprows=1)
     assert data.shape == (n, len(head)) and np.isfinite(data).all()
     assert (tmp_path / "log.csv").exists()  # the simulator's own log, with its truth
+
+
+class _RDTSensor:
+    """odv's simulated F/T sensor streamed over RDT: each sample of ``sim`` published by a
+    Net F/T emulator (S = E, sign +1: it reports ^E F_m itself) with the status word
+    ``status_of(seq)`` (seq: its rdt_sequence) and read back by the client, as run_driver
+    reads a Net F/T; ``constant``: that wrench instead of the plant's (odv's simulated sensor
+    reads the plant only once it runs, and a tare over several samples needs a reading)."""
+
+    def __init__(self, sim, emu: NetFTEmulator, status_of, constant=None) -> None:
+        self.sim, self.emu, self.status_of, self.constant = sim, emu, status_of, constant
+        self.client = _started(emu, sim.wrench if constant is None else constant)
+        self.mounted = MountedSensor(self.client, SensorMount(sign=1.0))
+        self.wrench = self.mounted.wrench
+
+    @property
+    def seq(self) -> int:
+        return self.mounted.seq
+
+    def poll(self) -> bool:
+        if not self.sim.poll():
+            return False
+        # the status of the sample numbered as the client will number it (no loss here)
+        w = self.sim.wrench if self.constant is None else self.constant
+        self.emu.publish(w, self.status_of(self.client.seq + 1))
+        assert _poll_until(self.mounted)
+        return True
+
+
+@pytest.mark.parametrize("first, last", [(300, 340), (300, 10**9)])
+def test_samples_the_sensor_flags_stop_and_hold_the_fr3(first, last):
+    """fr3_mass on odv's plant, its F/T samples over RDT; the sensor flags samples first to
+    last (a saturated gauge): the supervisor stops the arm in the first flagged period
+    (ft_nonfinite) and holds it as long as they come, every torque finite and within the
+    FR3's limits; after healthy samples for its recovery_time it renders again."""
+    from odv.driver.loop import MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+    from odv.experiments.supervised_run import supervisor_params
+
+    sc = load_scenario("fr3_mass", ["run.duration=1.0"])
+    sp = supervisor_params(sc)
+    robot = SimRobot(sc)
+    sim = SimSensor(robot)
+    assert sc.sensor.period_steps == 1  # one sample a period: sample k is period k's
+    with NetFTEmulator() as emu:
+        sensor = _RDTSensor(sim, emu, lambda seq: 0x8000_0000 if first <= seq < last else 0)
+        try:
+            res = run_driver(robot.cycle, robot, sensor,
+                             DriverParams(duration=sc.run.duration, tare_time=0.0,
+                                          hold_time=0.1, deadline=1e9), sp)
+        finally:
+            sensor.client.close()
+    flagged = (res.ft_seq >= first) & (res.ft_seq < last)
+    n_flagged = int(flagged.sum())
+    assert n_flagged >= 40 and sensor.client.bad_status == n_flagged
+    assert np.isnan(res.F_m_E[flagged]).all() and np.isfinite(res.F_m_E[~flagged]).all()
+    k0 = int(np.argmax(flagged))
+    fault = next(e for e in res.events if e.kind == "fault")
+    assert fault.cause == "ft_nonfinite" and fault.time == pytest.approx(res.t[k0])
+    assert (res.mode[:k0] == MODES.index("normal")).all()
+    assert (res.mode[flagged] != MODES.index("normal")).all()
+    tau_max = robot.cycle.robot.tau_max
+    assert np.isfinite(res.tau).all() and (np.abs(res.tau) <= tau_max + 1e-12).all()
+    assert res.held_after(fault.time) is not None  # at rest and held
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+    end = res.mode != MODES.index("hold")
+    if last < 10**9:  # healthy again: rendering after recovery_time of healthy samples
+        k1 = int(np.flatnonzero(flagged)[-1]) + 1
+        back = np.flatnonzero(end & (res.mode == MODES.index("normal"))
+                              & (np.arange(res.n) > k1))
+        # recovery_time / dt healthy periods, the first healthy one's included
+        assert back.size and res.t[back[0]] - res.t[k1] >= sp.recovery_time - 0.001 - 1e-9
+        assert any(e.kind == "recovered" for e in res.events), res.events
+    else:  # flagged to the end: held to the end, never rendering again
+        assert (res.mode[k0:][end[k0:]] != MODES.index("normal")).all()
+        assert res.stop_reason in ("", "the supervisor latched")
+
+
+def test_a_tare_takes_healthy_samples_only():
+    """Flagged samples during the tare (NaN) made the bias NaN: every reading after it
+    unusable. The tare starts over on one; a sensor that flags every sample refuses the
+    start in one line, before the robot is handed over."""
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+    from odv.experiments.supervised_run import supervisor_params
+
+    sc = load_scenario("fr3_mass", ["run.duration=0.05"])
+    bias = []
+    for status_of in (lambda seq: 0, lambda seq: 1 if seq <= 3 else 0):  # healthy; flagged first
+        robot = SimRobot(sc)
+        with NetFTEmulator() as emu:
+            sim = SimSensor(robot)
+            sensor = _RDTSensor(sim, emu, status_of, constant=sim.wrench.copy())
+            try:
+                res = run_driver(robot.cycle, robot, sensor,
+                                 DriverParams(duration=0.05, tare_time=0.002, hold_time=0.0,
+                                              deadline=1e9), supervisor_params(sc))
+            finally:
+                sensor.client.close()
+        assert not any(e.kind == "fault" for e in res.events)
+        bias.append(res.bias)
+    assert sensor.client.bad_status == 2  # samples 2 and 3 (1 started the client)
+    np.testing.assert_allclose(bias[1], bias[0], atol=1e-6)  # the healthy samples' mean
+    robot = SimRobot(sc)
+    started = []
+    robot.start = lambda: started.append(1)  # type: ignore[method-assign]
+    with NetFTEmulator() as emu:  # every sample flagged
+        sensor = _RDTSensor(SimSensor(robot), emu, lambda seq: 1)
+        emu.publish(np.zeros(6), 1)
+        _poll_until(sensor.mounted)
+        try:
+            with pytest.raises(RuntimeError, match="no usable reading for the tare within "
+                               "0.05 s"):
+                run_driver(robot.cycle, robot, sensor,
+                           DriverParams(duration=0.05, still_timeout=0.05, deadline=1e9))
+        finally:
+            sensor.client.close()
+    assert not started

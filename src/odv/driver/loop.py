@@ -12,7 +12,12 @@ Each period::
 Start: the robot is read while it holds itself still (before torque control), the F/T
 sensor's readings over ``tare_time`` are averaged and its offset taken out so that it reads
 the static wrench of the object the observer assumes (the tare), and the cycle is reset
-there (the virtual object where the real one is, a zero estimate). Stop: after ``duration``
+there (the virtual object where the real one is, a zero estimate). The tare takes finite
+readings only: a NaN (a sample the sensor flags faulty, odv.driver.netft) starts it over, and
+none usable within ``still_timeout`` refuses the start. During the run a NaN reading goes
+to the cycle as it is: the cycle refuses it (odv.cycle: its safe output, counted), and the
+supervisor stops and holds the robot on it (fault ``ft_nonfinite``) until healthy samples
+have come for its ``recovery_time``. Stop: after ``duration``
 (the motion finished), or when the run ends early (the supervisor latched, the deadline
 missed, the plant diverged), the robot stops as the supervisor stops it at a fault
 (odv.safety.SupervisedControlCycle.stop: on a robot model with joint limits every joint
@@ -271,21 +276,33 @@ def static_wrench_E(cycle: ControlCycle, q: Array) -> Array:
 
 def _tare_samples(robot: Robot, sensor: Sensor, params: DriverParams):
     """The F/T readings over ``tare_time`` with the robot still (|qd| below ``still_qd`` on
-    every joint), waiting up to ``still_timeout`` for it to be; the last (t, q, qd)."""
+    every joint) and every reading finite (a sample the sensor flags faulty, NaN, starts the
+    tare over), waiting up to ``still_timeout`` for that; the last (t, q, qd)."""
     t, q, qd = robot.read_idle()
     samples: list[Array] = []
     t_give_up = time.perf_counter() + params.still_timeout
     t_first = 0.0
+    fresh = True  # the reading at hand is taken without a poll (the start, after a motion)
     while True:
         if np.abs(qd).max() > params.still_qd:
             samples.clear()
+            fresh = True
             if time.perf_counter() > t_give_up:
                 raise RuntimeError(f"the robot is moving (|qd| up to {np.abs(qd).max():.3g} "
                                    "rad/s): the tare needs the object held still")
-        elif not samples or sensor.poll():
-            if not samples:
-                t_first = time.perf_counter()
-            samples.append(sensor.wrench.copy())
+        elif (fresh and not samples) or sensor.poll():
+            fresh = False
+            if not np.isfinite(sensor.wrench).all():  # a sample the sensor flags: start over
+                samples.clear()
+                if time.perf_counter() > t_give_up:
+                    raise RuntimeError(
+                        "the F/T sensor gave no usable reading for the tare within "
+                        f"{params.still_timeout:g} s (its samples flagged faulty, or not "
+                        "finite): check the sensor")
+            else:
+                if not samples:
+                    t_first = time.perf_counter()
+                samples.append(sensor.wrench.copy())
         if samples and time.perf_counter() - t_first >= params.tare_time:
             return t, q, qd, samples
         time.sleep(0.001)

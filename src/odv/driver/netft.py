@@ -28,6 +28,18 @@ forward, or backward) is not followed: one corrupt datagram must not make every 
 look old. ``RESYNC`` consecutive datagrams that continue each other there are a restarted
 stream, which is then followed (counted in ``resyncs``).
 
+A sample with a non-zero ``status`` is one the sensor itself marks faulty (ATI's RDT status
+word: a saturated gauge, a hardware or configuration error, a sample taken while the box
+re-initialises; the manual's status bits say which): its counts are not a wrench. The client
+takes it as a new sample (``seq``, ``status`` and ``t_received`` move on, ``bad_status``
+counts it) with ``wrench`` all NaN: a reading that is there but unusable, not a silent
+sensor. odv's control cycle refuses a NaN reading at its boundary (odv.cycle: the observer
+and the virtual model hold, the controller gives its safe output, ``bad_samples`` counts it);
+under the supervisor it is the fault ``ft_nonfinite``, which stops the robot and holds it for
+as long as the sensor flags its samples (odv.safety). The next healthy sample is used again
+(the supervisor recovers after ``recovery_time`` of healthy samples); the driver's tare takes
+healthy samples only (odv.driver.loop).
+
 :class:`NetFTEmulator` is a sensor on 127.0.0.1 that streams what it is given (``publish``),
 for tests and for the simulated scene (odv.driver.franky_scene).
 """
@@ -137,7 +149,8 @@ class NetFTClient:
     """Streams RDT samples from a Net F/T; the newest one is kept.
 
     After :meth:`start`: ``wrench`` (6, [f; n] in the sensor frame, N and N m, the sensor's
-    sign), ``seq`` (its rdt_sequence), ``ft_sequence``, ``status``, ``t_received``
+    sign; all NaN for a sample the sensor flags with a non-zero status, module doc), ``seq``
+    (its rdt_sequence), ``ft_sequence``, ``status``, ``t_received``
     (``time.perf_counter()`` at its arrival), and the counters ``received``, ``lost``,
     ``out_of_order``, ``bad_status``. :meth:`poll` takes every datagram waiting, without
     blocking; :meth:`wait` blocks for the next one.
@@ -250,9 +263,11 @@ class NetFTClient:
             self._stray_run = 0
         self.received += 1
         self.seq, self.ft_sequence, self.status = rdt, ft, status
-        if status != 0:
+        if status != 0:  # the sensor marks the sample faulty: no wrench (module doc)
             self.bad_status += 1
-        np.multiply(counts, self._scale, out=self.wrench)
+            self.wrench.fill(np.nan)
+        else:
+            np.multiply(counts, self._scale, out=self.wrench)
         self.t_received = time.perf_counter()
         return True
 
@@ -310,8 +325,10 @@ class NetFTEmulator:
                 elif cmd == CMD_STOP and addr == self._client:
                     self._client = None
 
-    def publish(self, wrench_S: np.ndarray) -> None:
-        """One sample: the load on the sensor in its frame (N, N m)."""
+    def publish(self, wrench_S: np.ndarray, status: int = 0) -> None:
+        """One sample: the load on the sensor in its frame (N, N m), with the RDT status word
+        ``status`` (0: healthy; non-zero: a sample the sensor flags, its counts sent as
+        they are)."""
         self._ft += 1
         with self._lock:
             client = None if self._silent else self._client
@@ -321,7 +338,8 @@ class NetFTEmulator:
         counts = np.rint(w * np.array([self._cpf] * 3 + [self._cpt] * 3)).astype(np.int64)
         counts = np.clip(counts, -(2 ** 31), 2 ** 31 - 1)
         self._rdt = (self._rdt + 1) & 0xFFFFFFFF
-        rec = _RECORD.pack(self._rdt, self._ft & 0xFFFFFFFF, 0, *(int(c) for c in counts))
+        rec = _RECORD.pack(self._rdt, self._ft & 0xFFFFFFFF, status & 0xFFFFFFFF,
+                           *(int(c) for c in counts))
         try:
             self._sock.sendto(rec, client)
             self.sent += 1
