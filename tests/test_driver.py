@@ -631,6 +631,36 @@ def test_samples_the_sensor_flags_stop_and_hold_the_fr3(first, last):
         assert res.stop_reason in ("", "the supervisor latched")
 
 
+def test_the_end_of_run_stop_after_flagged_samples_starts_where_the_arm_is():
+    """Unsupervised, the cycle holds on flagged samples (its safe output: gravity
+    compensation and damping) while the operator moves the arm on; the end-of-run stop
+    started from the virtual object's frozen reference and drove the arm back to it: every
+    joint at its torque limit, the wrist speeding up to 1.1 rad/s. It starts from the
+    measured joints: no torque near a limit, the arm at rest and held."""
+    from odv.driver.loop import MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+
+    sc = load_scenario("fr3_mass", ["run.duration=1.0", "supervisor.enabled=false"])
+    robot = SimRobot(sc)
+    with NetFTEmulator() as emu:
+        sensor = _RDTSensor(SimSensor(robot), emu, lambda seq: 1 if seq >= 300 else 0)
+        try:
+            res = run_driver(robot.cycle, robot, sensor,
+                             DriverParams(duration=1.0, tare_time=0.0, hold_time=0.1,
+                                          deadline=1e9))
+        finally:
+            sensor.client.close()
+    run = res.mode == MODES.index("unsupervised")
+    assert robot.cycle.bad_samples >= 700 and run.sum() == 1000
+    tau_max = robot.cycle.robot.tau_max
+    assert np.isfinite(res.tau).all() and (np.abs(res.tau) < 0.9 * tau_max).all()
+    k = int(run.sum())  # the stop's first period: no joint faster than when it began
+    assert np.abs(res.qd[k:]).max() <= np.abs(res.qd[k]).max() + 0.01
+    assert res.held_after(1.0, mode="hold") is not None
+    assert all(v == 0 for v in robot.run.plant.warnings().values())
+
+
 def test_a_tare_takes_healthy_samples_only():
     """Flagged samples during the tare (NaN) made the bias NaN: every reading after it
     unusable. The tare starts over on one; a sensor that flags every sample refuses the

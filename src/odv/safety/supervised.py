@@ -343,7 +343,10 @@ class SupervisedControlCycle:
         the robot model has joint limits, else E's), from the measured joints (q_meas,
         qd_meas) at time t, then the hold, for good: no recovery. Logged as a "stop" event
         with ``cause``; a stop under way (a fault's) goes on instead. The following
-        :meth:`step` calls run it, whatever ``params.enabled``."""
+        :meth:`step` calls run it, whatever ``params.enabled``. When the cycle's last torque
+        did not follow E's reference (a refused sample, the passivity observer's stop: the
+        unsupervised cycle's holds) the stop starts from the measured joints: the reference
+        is then the frozen virtual object's, and a stop towards it pulled the arm back."""
         if self._W is None:
             raise RuntimeError("reset() or start() must be called before stop()")
         self._planned = True
@@ -355,7 +358,18 @@ class SupervisedControlCycle:
         jok, _ = _usable(q, qd, self._F)  # the joints alone matter here
         if jok:
             _evaluate(self.cycle.robot.RI, self.cycle.robot.RW, q, qd, self._meas)
-        self._enter_stop(0, jok, cause=cause)
+        self._enter_stop(0, jok, use_measured=not self._followed(), cause=cause)
+
+    def _followed(self) -> bool:
+        """Whether the robot followed the cycle's last command of E's reference: with the
+        position interface yes (its servo follows the targets, which a refused sample and
+        the passivity observer's stop hold at rest); with torques unless the last one was
+        the controller's safe output (which clears its S_PRIMED) or the passivity
+        observer's stop."""
+        cyc = self.cycle
+        if cyc.interface == "position":
+            return True
+        return self._kS[TS.S_PRIMED] != 0.0 and not cyc.passivity_stopped
 
     def _arg(self, key: str, x: ArrayLike, out: np.ndarray) -> np.ndarray:
         if not (isinstance(x, np.ndarray) and x.dtype.kind == "f"):  # a list, ints, ...:
