@@ -61,6 +61,21 @@ def test_bad_value_in_config_names_file(tmp_path, capsys):
     assert capsys.readouterr().err.startswith(f"error: {cfg}: q_zeta: must be in [0.001, 100]")
 
 
+@pytest.mark.parametrize("text", ["", "# every line commented out\n# virtual_mass = 3.0\n"])
+@pytest.mark.parametrize("sub", ["one-dof", "stability-map"])
+def test_empty_config_is_refused(tmp_path, capsys, text, sub):
+    """An empty --config ran the defaults (exit 0) while an empty scenario is refused: one
+    line naming the file, exit 2, nothing written."""
+    cfg = tmp_path / "empty.toml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    assert main(["analyze", sub, "--config", str(cfg), "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    assert cap.err == (f"error: --config: {cfg}: is empty (a --config file sets at least one "
+                       "OneDofParams field, e.g. virtual_mass = 3.0)\n")
+    assert cap.out == "" and not out.exists()
+
+
 def test_missing_config(capsys, tmp_path):
     assert main(["analyze", "one-dof", "--config", str(tmp_path / "nope.toml")]) == 2
     assert "no such file" in capsys.readouterr().err

@@ -78,6 +78,10 @@ def params_from_args(args: argparse.Namespace):  # noqa: ANN201 (lazy import of 
             data = dict(load_toml(args.config))
         except ParameterError as err:
             raise err.within(source="--config") from None
+        if not data:  # as an empty scenario: a file given is meant to set something
+            raise ParameterError(args.config, "is empty (a --config file sets at least one "
+                                 "OneDofParams field, e.g. virtual_mass = 3.0)",
+                                 source="--config")
     flag_of: dict[str, str] = {}
     for flag, (name, _, _) in _FLAGS.items():
         value = getattr(args, flag[2:].replace("-", "_"))
