@@ -25,3 +25,21 @@ def test_import_pulls_in_no_heavy_module(module, forbidden):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "", f"{module} imports {out}"
+
+
+def test_the_experiments_share_only_public_names():
+    """One study module using another's helpers imports them by their public names (a
+    private name is free to change under its module's callers)."""
+    import ast
+    from pathlib import Path
+
+    import odv.experiments
+
+    private = []
+    for f in sorted(Path(odv.experiments.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                    "odv.experiments"):
+                private += [f"{f.name}: {node.module}.{a.name}" for a in node.names
+                            if a.name.startswith("_")]
+    assert not private

@@ -174,22 +174,25 @@ def passivity_study(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def passivity_only(quick: bool = False) -> dict[str, Any]:
     """The studies whose cases the passivity study repeats, the passivity study and the E1/E2
     fidelity with it off and on (what ``python -m odv.experiments.e1_study`` runs)."""
-    duration, delays, masses = _grid(quick)
-    jobs = (mass_delay_jobs(delays, masses, duration) + _conditions(quick, duration)
+    duration, delays, masses = study_grid(quick)
+    jobs = (mass_delay_jobs(delays, masses, duration) + conditions_grid_jobs(quick, duration)
             + sensitivity_jobs(duration, _mechanisms(quick)))
     fid = submit_passivity_fidelity()
     rows, po = submit_jobs(jobs), submit_jobs(passivity_jobs(jobs))
     return {"passivity": without_reasons(po.get(), rows.get()), "passivity_fidelity": fid.get()}
 
 
-def _grid(quick: bool) -> tuple[float, tuple[int, ...], tuple[float, ...]]:
-    """The run length, the sensor delays and the virtual masses of the studies."""
+def study_grid(quick: bool) -> tuple[float, tuple[int, ...], tuple[float, ...]]:
+    """The studies' grid: (run length [s], sensor delays [samples], virtual masses [kg]);
+    ``quick``: the short grid of ``--quick`` (3 s, 3 delays, 2 masses)."""
     if quick:
         return 3.0, (0, 5, 20), (15.0, 1.0)
     return DURATION, (0, 2, 5, 10, 20, 40), (15.0, 3.0, 1.0, 0.5)
 
 
-def _conditions(quick: bool, duration: float) -> list[dict[str, Any]]:
+def conditions_grid_jobs(quick: bool, duration: float) -> list[dict[str, Any]]:
+    """The jobs of :func:`conditions_study`'s grid (Q [Hz], controller bandwidth [Hz],
+    sensor delay [samples]; ``quick``: its corners), each run for ``duration`` s."""
     return conditions_jobs((5.0, 40.0) if quick else (5.0, 10.0, 40.0),
                            (15.0,) if quick else (5.0, 15.0, 30.0),
                            (1, 20) if quick else (1, 5, 20), duration)
@@ -279,12 +282,12 @@ def start(quick: bool = False) -> Callable[[], dict[str, Any]]:
     does."""
     from odv.experiments.stability import DEFAULT_CRITERION
 
-    duration, delays, masses = _grid(quick)
+    duration, delays, masses = study_grid(quick)
     light = tuple(m for m in masses if m < 15.0)
     fid_rows = submit_passivity_fidelity()
     fidelity = submit_fidelity(delays, light, duration)
     jobs = {"mass_and_delay": mass_delay_jobs(delays, masses, duration),
-            "filter_and_gains": _conditions(quick, duration),
+            "filter_and_gains": conditions_grid_jobs(quick, duration),
             "sensitivity": sensitivity_jobs(duration, _mechanisms(quick))}
     every = [j for js in jobs.values() for j in js]
     runs = {k: submit_jobs(js) for k, js in jobs.items()}
@@ -454,7 +457,7 @@ def _passivity_markdown(study: dict[str, Any]) -> list[str]:
         f"{HOLD_S:g} s the run goes on holding after a safe stop) and not oscillating, or a "
         "safe stop within 100 ms of the observer's first detection. Of the "
         f"{len(calm)} stable ones, the observer acted in {len(acted)} and stopped "
-        f"{len(stopped)}" + (": " + "; ".join(_case(r) + f" {r['estimator']}"
+        f"{len(stopped)}" + (": " + "; ".join(case_label(r) + f" {r['estimator']}"
                                               for r in stopped) if stopped else "") + ".",
         "",
         "| study | case | estimator | without | with the passivity observer | first detection "
@@ -466,7 +469,7 @@ def _passivity_markdown(study: dict[str, Any]) -> list[str]:
                if r["safe_stop_s"] is not None and r["po_detection_s"] is not None else "-")
         hold = (f"{r['hold_max_joint_speed']:.2f}" if r.get("hold_max_joint_speed") is not None
                 else "-")
-        lines.append(f"| {r['study']} | {_case(r)} | {r['estimator']} | {r['without']} | "
+        lines.append(f"| {r['study']} | {case_label(r)} | {r['estimator']} | {r['without']} | "
                      f"{_cell(r)}{'' if good else ' (not accepted)'} | {det} | {gap} | "
                      f"{hold} |")
     fid = study["passivity_fidelity"]
@@ -483,7 +486,9 @@ def _passivity_markdown(study: dict[str, Any]) -> list[str]:
     return lines + [""]
 
 
-def _case(r: dict[str, Any]) -> str:
+def case_label(r: dict[str, Any]) -> str:
+    """A study row's (or job's) case in words, as report.md names it: "m_d = 1 kg, delay
+    20", "delay 5, Q 10 Hz, bandwidth 15 Hz" or "<mechanism>, <unit> = <level>"."""
     if r["study"] == "mass_delay":
         return f"m_d = {r['virtual_mass_kg']:g} kg, delay {r['delay_samples']}"
     if r["study"] == "conditions":

@@ -31,13 +31,13 @@ import numpy as np
 from odv.control import passivity as PO
 from odv.cycle import S_PO
 from odv.experiments.e1_study import (
-    _case,
-    _conditions,
-    _grid,
+    case_label,
+    conditions_grid_jobs,
     mass_delay_jobs,
     run_case,
     scaled_virtual_mass,
     sensitivity_jobs,
+    study_grid,
 )
 from odv.experiments.runner import RunResult, prepare, run_loop
 from odv.experiments.scenario import load_scenario
@@ -312,8 +312,8 @@ def case_missed() -> None:
     below -``energy_margin``, before the run diverges or ends."""
     from odv.experiments.stability import verdict
 
-    duration, delays, masses = _grid(False)
-    jobs = (mass_delay_jobs(delays, masses, duration) + _conditions(False, duration)
+    duration, delays, masses = study_grid(False)
+    jobs = (mass_delay_jobs(delays, masses, duration) + conditions_grid_jobs(False, duration)
             + sensitivity_jobs(duration))
     sys.stdout.write("\nThe cumulative observer (E_port >= 0) against the windowed one: every "
                      "case of the E1 studies, the observers only observing\n  (margin 0.2 J; "
@@ -333,7 +333,7 @@ def case_missed() -> None:
         windowed = o.first_above(np.maximum(o.deficit_sensor, o.deficit_drive), margin)
         cum_s = o.first_above(-o.E_sensor, margin)
         cum_d = o.first_above(-o.E_drive, margin)
-        name = f"{_case(job)}, {job['estimator']}"
+        name = f"{case_label(job)}, {job['estimator']}"
         if cum_s is None:
             missed.append(name)
         elif windowed is not None and cum_s > windowed + 0.04:
