@@ -534,7 +534,25 @@ def test_odv_run_unreachable_robot_is_one_line():
     assert r.stderr.count("\n") == 1
 
 
+def _compile_the_driver_run(name: str) -> None:
+    """The kernels ``odv run NAME`` on the simulator loads, compiled here into numba's cache:
+    with a cold cache (odv's sources changed since the last compile) the ``odv`` process
+    compiled them itself, some 40 s of CPU, 84 s of wall time beside three busy processes
+    and 177 s beside six, past its 120 s timeout. The subprocess then loads them (2 s)."""
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+    from odv.experiments.supervised_run import supervisor_params
+
+    sc = load_scenario(name, ["run.duration=0.01"])
+    robot = SimRobot(sc)
+    run_driver(robot.cycle, robot, SimSensor(robot),
+               DriverParams(duration=0.01, tare_time=0.0, hold_time=0.01, deadline=1e9),
+               supervisor_params(sc))
+
+
 def test_odv_run_on_the_simulator_writes_the_logs(tmp_path):
+    _compile_the_driver_run("fr3_mass")
     r = _odv("run", "fr3_mass", "--set", "run.duration=0.2", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     import json
