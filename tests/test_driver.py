@@ -190,7 +190,9 @@ def test_a_sample_the_sensor_flags_is_no_wrench():
                                                                    "counts_per_torque"),
                                       ("netft://h:0", "port"),  # was the default port
                                       ("netft://h?cpf=1e-300", "counts_per_force"),  # inf N
-                                      ("netft://h?timeout=1e308", "timeout")])  # OverflowError
+                                      ("netft://h?timeout=1e308", "timeout"),  # OverflowError
+                                      ("netft://" + "a" * 64, "host"),  # UnicodeError
+                                      ("netft://a..b", "host")])
 def test_bad_ft_urls(url, key):
     with pytest.raises(ParameterError) as e:
         NetFTConfig.from_url(url)
@@ -515,6 +517,11 @@ def _odv(*args):
     (["--robot", "franka", "--robot-host", "127.0.0.1"], "error: --ft: is needed"),
     (["--robot-host", "127.0.0.1"], "error: --robot-host: only with --robot franka"),
     (["--robot", "franka", "--robot-host", "h", "--ft", "udp://x"], "error: ft: must be netft"),
+    # a label over 63 characters: the resolver's UnicodeError was a traceback, exit 1
+    (["--robot", "franka", "--robot-host", "a" * 64, "--ft", "netft://127.0.0.1"],
+     "error: --robot-host: must be an IP address or a host name"),
+    (["--robot", "franka", "--robot-host", "http://10.0.0.2:1337", "--ft", "netft://h"],
+     "error: --robot-host: must be an IP address or a host name"),
     (["--robot", "franka", "--robot-host", "127.0.0.1", "--ft", "netft://127.0.0.1"],
      'error: --robot franka: drives the arm in torque mode; E5_position sets '
      'controller.interface = "position"'),
@@ -523,6 +530,21 @@ def test_odv_run_refuses_bad_flags_in_one_line(args, message):
     r = _odv("run", "E5_position" if "position" in message else "fr3_mass", *args)
     assert r.returncode == 2 and r.stderr.startswith(message) and r.stderr.count("\n") == 1
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("name", ["a" * 64, "10.0.0.2", "fr3.lab", "fe80::1%lo", "fr3_lab."])
+def test_host_names(name):
+    from odv.validation import host
+
+    if len(name) > 63:
+        with pytest.raises(ParameterError, match="must be an IP address or a host name"):
+            host("--robot-host", name)
+        from odv.driver.franka import RobotError, reachable
+
+        with pytest.raises(RobotError, match="not a valid host name"):  # the library's own
+            reachable(name)
+    else:
+        assert host("--robot-host", name) == name
 
 
 def test_odv_run_unreachable_robot_is_one_line():

@@ -10,6 +10,7 @@ A new key that costs time or memory adds an entry with :func:`limit` and checks 
 from __future__ import annotations
 
 import contextlib
+import re
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
@@ -108,6 +109,30 @@ def integer(key: str, value: object, minimum: int | None = None) -> int:
     if minimum is not None and n < minimum:
         raise ParameterError(key, f"must be >= {minimum}", value)
     return n
+
+
+#: a DNS label (RFC 1123, with the underscore some networks use): 1-63 characters
+_LABEL = re.compile(r"[A-Za-z0-9_](?:[A-Za-z0-9_-]{0,61}[A-Za-z0-9_])?")
+
+
+def host(key: str, value: object) -> str:
+    """A network host: an IPv4 or IPv6 address, or a DNS name (at most 253 characters, dot-
+    separated labels of 1-63 letters, digits, hyphens and underscores); not a URL, not a
+    host:port (a name the resolver cannot even encode was a traceback)."""
+    import ipaddress
+
+    if isinstance(value, str):
+        try:
+            ipaddress.ip_address(value)
+            return value
+        except ValueError:
+            pass
+        name = value[:-1] if value.endswith(".") else value
+        if 0 < len(name) <= 253 and all(_LABEL.fullmatch(lb) for lb in name.split(".")):
+            return value
+    raise ParameterError(key, "must be an IP address or a host name (letters, digits and "
+                         "hyphens, labels of at most 63 characters; no scheme, no port)",
+                         value)
 
 
 def one_of(key: str, value: object, choices: Iterable[str]) -> str:

@@ -76,6 +76,9 @@ def _run(args: argparse.Namespace) -> int:
             raise ParameterError("--robot-host", "is needed with --robot franka", None)
         if not args.ft:
             raise ParameterError("--ft", "is needed with --robot franka", None)
+        from odv.validation import host
+
+        host("--robot-host", args.robot_host)
     else:
         for flag, value in (("--robot-host", args.robot_host), ("--ft", args.ft),
                             ("--ft-mount", args.ft_mount)):

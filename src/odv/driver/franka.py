@@ -68,6 +68,8 @@ def reachable(host: str, timeout: float = 2.0) -> None:
     try:
         with socket.create_connection((host, COMMAND_PORT), timeout=timeout):
             pass
+    except UnicodeError:  # a name the resolver cannot encode (a label over 63 characters)
+        raise RobotError(f"robot {host}: not a valid host name") from None
     except OSError as err:
         reason = err.strerror or type(err).__name__ if not isinstance(err, TimeoutError) \
             else f"no answer within {timeout:g} s"

@@ -56,6 +56,7 @@ import urllib.parse
 
 import numpy as np
 
+from odv import validation as val
 from odv.errors import ParameterError
 
 __all__ = ["NetFTClient", "NetFTEmulator", "NetFTConfig", "SensorSilent", "RDT_PORT"]
@@ -98,6 +99,7 @@ class NetFTConfig:
     def __post_init__(self) -> None:
         if not self.host:
             raise ParameterError("host", "must name the sensor", self.host)
+        val.host("host", self.host)
         if not (isinstance(self.port, int) and not isinstance(self.port, bool)
                 and 0 < self.port < 65536):
             raise ParameterError("port", "must be a UDP port (1-65535)", self.port)
