@@ -742,3 +742,48 @@ def test_a_tare_takes_healthy_samples_only():
         finally:
             sensor.client.close()
     assert not started
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_ctrl_c_stops_and_holds_the_arm_before_the_robot_takes_over(signals):
+    """Ctrl-C (SIGINT) while the loop drives the arm ran the loop's finally at once: the
+    robot told the motion is finished wherever, however fast, the arm was (a Franka then
+    brakes). The loop stops the arm and holds it as at the end of the run, and reports the
+    signal; a second Ctrl-C during that stop ends it at once, as before."""
+    import signal
+
+    from odv.driver.loop import MODES, DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+    from odv.experiments.supervised_run import supervisor_params
+
+    sc = load_scenario("fr3_mass", ["run.duration=1.0"])
+    robot = SimRobot(sc)
+    finished = []
+    robot.finish = lambda: finished.append(robot.run.time)  # type: ignore[method-assign]
+    before = signal.getsignal(signal.SIGINT)
+    k_int = (300, 310)[:signals]
+
+    def interrupt(k, t):
+        if k in k_int:
+            signal.raise_signal(signal.SIGINT)
+
+    def run():
+        return run_driver(robot.cycle, robot, SimSensor(robot),
+                          DriverParams(duration=1.0, tare_time=0.0, hold_time=0.1,
+                                       deadline=1e9), supervisor_params(sc),
+                          on_period=interrupt)
+    if signals == 2:
+        with pytest.raises(KeyboardInterrupt):
+            run()
+        assert len(finished) == 1 and finished[0] == pytest.approx(0.31, abs=0.0015)
+    else:
+        res = run()
+        assert res.interrupted == signal.SIGINT and res.stop_reason == "stopped by SIGINT"
+        assert not res.failed and len(finished) == 1
+        assert (res.mode[:300] == MODES.index("normal")).all()
+        assert (res.mode[300:] == MODES.index("hold")).all()
+        stop = next(e for e in res.events if e.kind == "stop")
+        assert stop.cause == "stopped by SIGINT" and stop.time == pytest.approx(res.t[300])
+        assert res.held_after(stop.time, mode="hold") is not None
+    assert signal.getsignal(signal.SIGINT) is before

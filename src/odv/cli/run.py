@@ -237,6 +237,9 @@ def _write(out: Path, scenario, res, robot: str, extra: dict,
           f"{summary['compute'].get('p50_us', 0):.0f} us median, "
           f"{summary['compute'].get('p99_us', 0):.0f} us p99")
     print(f"wrote {out}/")
+    if res.interrupted:  # the robot stopped and held first (odv.driver.loop)
+        print(f"odv: {res.stop_reason}", file=sys.stderr)
+        return 128 + res.interrupted
     if res.failed:
         return _fail(res.stop_reason)
     if res.stop_reason:

@@ -17,14 +17,17 @@ readings only: a NaN (a sample the sensor flags faulty, odv.driver.netft) starts
 none usable within ``still_timeout`` refuses the start. During the run a NaN reading goes
 to the cycle as it is: the cycle refuses it (odv.cycle: its safe output, counted), and the
 supervisor stops and holds the robot on it (fault ``ft_nonfinite``) until healthy samples
-have come for its ``recovery_time``. Stop: after ``duration``
-(the motion finished), or when the run ends early (the supervisor latched, the deadline
-missed, the plant diverged), the robot stops as the supervisor stops it at a fault
+have come for its ``recovery_time``.
+
+Stop: after ``duration`` (the motion finished), or when the run ends early (the supervisor
+latched, the deadline missed, the plant diverged, a SIGINT or SIGTERM: Ctrl-C,
+``interrupted``), the robot stops as the supervisor stops it at a fault
 (odv.safety.SupervisedControlCycle.stop: on a robot model with joint limits every joint
 brought to rest by one jerk-limited profile within them, E's stop otherwise), from the
 period after the last one rendered, and is held ``hold_time`` after the stop's end (a stop
 under way, a fault's, goes on instead); then the robot is told the motion is finished (a
-Franka then holds its position itself). A period whose compute time (state in to torque out)
+Franka then holds its position itself); a second signal during that stop ends it at once
+(the robot is told the motion is finished). A period whose compute time (state in to torque out)
 exceeds ``deadline`` is counted; ``max_overruns`` in a row end the run.
 
 What a robot and a sensor must provide (:class:`Robot`, :class:`Sensor`); the simulated
@@ -37,6 +40,8 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import signal
+import threading
 import time
 from collections.abc import Callable
 from typing import Protocol
@@ -185,7 +190,8 @@ class DriverResult:
     position targets written (zeros with the torque interface); ``stop_reason`` ("" when
     the run ended as planned), ``bias`` (the tare removed from the sensor, N and N m),
     ``overruns`` (periods over the deadline), ``failed`` (the
-    robot or its link raised: ``stop_reason`` says what), ``events`` (the supervisor's).
+    robot or its link raised: ``stop_reason`` says what), ``events`` (the supervisor's),
+    ``interrupted`` (the signal, SIGINT or SIGTERM, that stopped the run; 0: none).
     """
 
     t: Array
@@ -207,6 +213,7 @@ class DriverResult:
     overruns: int = 0
     failed: bool = False
     events: list = dataclasses.field(default_factory=list)
+    interrupted: int = 0
 
     def trim(self) -> DriverResult:
         """The arrays cut to the periods run."""
@@ -333,6 +340,34 @@ def _warm_up(cycle: ControlCycle, sup: SupervisedControlCycle | None,
         stopper.step(q, qd, F, k * cycle.dt, k)
 
 
+class _Deferred:
+    """SIGINT and SIGTERM while the robot is driven: the first one is noted (``caught``) and
+    the loop stops the robot and holds it as at the end of the run; another one during that
+    stop acts at once, as the handler before (Python's KeyboardInterrupt; odv's commands:
+    odv.cli.main). Only in the main thread (the only one signals reach); :meth:`restore`
+    puts the handlers back."""
+
+    def __init__(self) -> None:
+        self.caught = 0
+        self._previous: dict[int, object] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._note)
+
+    def _note(self, signum: int, frame: object) -> None:
+        if self.caught:  # a second one: at once
+            self.restore()
+            signal.raise_signal(signum)
+            return
+        self.caught = signum
+
+    def restore(self) -> None:
+        previous, self._previous = self._previous, {}
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)  # type: ignore[arg-type]
+
+
 def _alloc(steps: int, n: int) -> DriverResult:
     z = np.zeros
     return DriverResult(z(steps), z(steps), z(steps), z(steps, np.int8), z(steps, np.int64),
@@ -384,6 +419,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     gc.collect()
     gc.freeze()
     gc.disable()
+    signals = _Deferred()
     try:
         robot.start()
         while True:
@@ -456,7 +492,12 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
             if sup is not None and sup.mode == "latched":
                 res.stop_reason = "the supervisor latched"
                 holding = True
+            if signals.caught:
+                res.stop_reason = f"stopped by {signal.Signals(signals.caught).name}"
+                res.interrupted = signals.caught
+                holding = True
     finally:
+        signals.restore()
         gc.enable()
         gc.unfreeze()
         robot.finish()
