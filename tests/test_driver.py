@@ -532,6 +532,19 @@ def test_odv_run_refuses_bad_flags_in_one_line(args, message):
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.parametrize("text", ["", "# p_ES_E = [0.0, 0.0, 0.05]\n"])
+def test_an_empty_mount_file_is_refused_before_anything_connects(tmp_path, text):
+    """An empty --ft-mount file was S = E and the load's sign, silently: a mount given is
+    meant to say where the sensor is. One line, exit 2, before the robot is reached."""
+    mount = tmp_path / "mount.toml"
+    mount.write_text(text)
+    r = _odv("run", "fr3_mass", "--robot", "franka", "--robot-host", "127.0.0.254", "--ft",
+             "netft://127.0.0.1", "--ft-mount", str(mount), "--dry-run")
+    assert r.returncode == 2 and r.stderr == (
+        f"error: {mount}: is empty (a mount file sets p_ES_E, rpy_ES and sign; "
+        "docs/franka.md)\n")
+
+
 @pytest.mark.parametrize("name", ["a" * 64, "10.0.0.2", "fr3.lab", "fe80::1%lo", "fr3_lab."])
 def test_host_names(name):
     from odv.validation import host

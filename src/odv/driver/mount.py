@@ -77,10 +77,13 @@ class SensorMount:
 
 def load_mount(path: str | Path) -> SensorMount:
     """A mount file (TOML: ``p_ES_E``, ``rpy_ES``, ``sign``), strictly checked (odv.config);
-    errors name the file and the key."""
+    errors name the file and the key; an empty file is refused (as an empty scenario)."""
     from odv.config import from_mapping, load_toml
 
     data = load_toml(path)
+    if not data:  # a mount given is meant to say where the sensor is (S = E is no file)
+        raise ParameterError(str(path), "is empty (a mount file sets p_ES_E, rpy_ES and sign; "
+                             "docs/franka.md)")
     try:
         return from_mapping(SensorMount, data)
     except ParameterError as err:
