@@ -756,6 +756,17 @@ def test_a_tare_takes_healthy_samples_only():
             sensor.client.close()
     assert not started
 
+    class FlaggedThenSilent:  # one flagged sample, then nothing: the tare waited for ever
+        wrench, seq = np.full(6, np.nan), 1
+
+        def poll(self):
+            return False
+
+    with pytest.raises(RuntimeError, match="no usable reading for the tare within 0.05 s"):
+        run_driver(robot.cycle, robot, FlaggedThenSilent(),
+                   DriverParams(duration=0.05, still_timeout=0.05, deadline=1e9))
+    assert not started
+
 
 @pytest.mark.parametrize("signals", [1, 2])
 def test_ctrl_c_stops_and_holds_the_arm_before_the_robot_takes_over(signals):

@@ -301,17 +301,16 @@ def _tare_samples(robot: Robot, sensor: Sensor, params: DriverParams):
             fresh = False
             if not np.isfinite(sensor.wrench).all():  # a sample the sensor flags: start over
                 samples.clear()
-                if time.perf_counter() > t_give_up:
-                    raise RuntimeError(
-                        "the F/T sensor gave no usable reading for the tare within "
-                        f"{params.still_timeout:g} s (its samples flagged faulty, or not "
-                        "finite): check the sensor")
             else:
                 if not samples:
                     t_first = time.perf_counter()
                 samples.append(sensor.wrench.copy())
         if samples and time.perf_counter() - t_first >= params.tare_time:
             return t, q, qd, samples
+        if not samples and time.perf_counter() > t_give_up:  # flagged, then none or silent
+            raise RuntimeError("the F/T sensor gave no usable reading for the tare within "
+                               f"{params.still_timeout:g} s (its samples flagged faulty, or "
+                               "not finite): check the sensor")
         time.sleep(0.001)
         t, q, qd = robot.read_idle()
 
