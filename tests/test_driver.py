@@ -811,3 +811,19 @@ def test_ctrl_c_stops_and_holds_the_arm_before_the_robot_takes_over(signals):
         assert stop.cause == "stopped by SIGINT" and stop.time == pytest.approx(res.t[300])
         assert res.held_after(stop.time, mode="hold") is not None
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_signal_the_program_ignores_stays_ignored_while_the_loop_runs():
+    import signal
+
+    from odv.driver.loop import _Deferred
+
+    before = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        d = _Deferred()
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) == d._note
+        d.restore()
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, before)

@@ -343,8 +343,8 @@ class _Deferred:
     """SIGINT and SIGTERM while the robot is driven: the first one is noted (``caught``) and
     the loop stops the robot and holds it as at the end of the run; another one during that
     stop acts at once, as the handler before (Python's KeyboardInterrupt; odv's commands:
-    odv.cli.main). Only in the main thread (the only one signals reach); :meth:`restore`
-    puts the handlers back."""
+    odv.cli.main). Only in the main thread (the only one signals reach), and not for a
+    signal the program ignores; :meth:`restore` puts the handlers back."""
 
     def __init__(self) -> None:
         self.caught = 0
@@ -352,6 +352,8 @@ class _Deferred:
         if threading.current_thread() is not threading.main_thread():
             return
         for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) in (signal.SIG_IGN, None):  # ignored: left so
+                continue
             self._previous[signum] = signal.signal(signum, self._note)
 
     def _note(self, signum: int, frame: object) -> None:
