@@ -108,7 +108,7 @@ def test_silent_sensor_and_dry_run_through_the_cli(scene, tmp_path):
     r = subprocess.run(base + ["--ft", scene["ft"], "--ft-mount", str(tmp_path / "mount.toml")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    assert "nothing moved" in r.stdout and "0 lost" in r.stdout
+    assert "nothing moved" in r.stdout and "0 lost, 0 flagged faulty by the sensor" in r.stdout
     assert "mount: S at 0.03 -0.02 -0.05 m from E, rpy 0.4 -0.3 1.2 rad, sign -1" in r.stdout
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))

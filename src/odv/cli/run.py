@@ -206,7 +206,7 @@ def _dry_run(args, scenario, client, check, mount) -> int:
     # first sample after them
     client.poll()
     client.wait(0.05)
-    n0, lost0 = client.received, client.lost
+    n0, lost0, bad0 = client.received, client.lost, client.bad_status
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < 0.2:
         client.wait(0.05)
@@ -217,7 +217,8 @@ def _dry_run(args, scenario, client, check, mount) -> int:
           f", {check['rotation_rad']:.2g} rad; Jacobian {check['jacobian_rel']:.2%}, mass "
           f"matrix {check['mass_rel']:.1%}, gravity {check['gravity_Nm']:.2f} N m of "
           f"{check['gravity_max_Nm']:.1f}")
-    print(f"  F/T: {rate:.0f} samples/s, {client.lost - lost0} lost, status "
+    print(f"  F/T: {rate:.0f} samples/s, {client.lost - lost0} lost, "
+          f"{client.bad_status - bad0} flagged faulty by the sensor, status "
           f"{client.status:#x}, reading {' '.join(f'{x:.2f}' for x in client.wrench)}")
     print(f"  mount: S at {' '.join(f'{x:g}' for x in mount.p_ES_E)} m from E, rpy "
           f"{' '.join(f'{x:g}' for x in mount.rpy_ES)} rad, sign {mount.sign:+g}")
