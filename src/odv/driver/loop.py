@@ -406,6 +406,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     res = _alloc(steps + end_steps, n)
     res.bias = bias
     F = np.zeros(6)
+    tau_out = np.zeros(n)  # the unsupervised cycle's torque: nothing allocated per period
     p_ref = cycle.S[S_P_REF:S_P_REF + 3]
     F_hat = cycle.S[S_F_BA_B_HAT:S_F_BA_B_HAT + 6]
     hold_mode = MODES.index("hold")
@@ -449,7 +450,7 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
                 tau = sup.step(q, qd, F, t, sensor.seq)
                 mode = mode_index[sup.mode]
             else:
-                tau = cycle.step(q, qd, F)
+                tau = cycle.step(q, qd, F, tau_out)
                 mode = unsup_mode
             try:
                 if position:
