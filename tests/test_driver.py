@@ -714,6 +714,65 @@ def test_the_end_of_run_stop_after_flagged_samples_starts_where_the_arm_is():
     assert all(v == 0 for v in robot.run.plant.warnings().values())
 
 
+class _Offset:
+    """A sensor reading ``offset`` more than ``sensor`` (a sensor not biased, or a hand
+    pressing on the object while the tare is taken)."""
+
+    def __init__(self, sensor, offset) -> None:
+        self._sensor, self._offset = sensor, np.asarray(offset, dtype=float)
+        self.wrench = sensor.wrench + self._offset
+
+    @property
+    def seq(self) -> int:
+        return self._sensor.seq
+
+    def poll(self) -> bool:
+        new = self._sensor.poll()
+        self.wrench[:] = self._sensor.wrench + self._offset
+        return new
+
+
+@pytest.mark.parametrize(("offset", "refused"), [
+    ([2.0, -1.0, 1.5, 0.05, 0.0, 0.02], False),  # an offset the tare is for
+    ([0.0, 0.0, -25.0, 0.0, 0.0, 0.0], True),  # a 2.5 kg push on the object
+    ([0.0, 0.0, 0.0, 0.0, 2.5, 0.0], True),
+])
+def test_a_tare_beyond_its_bounds_refuses_the_start(offset, refused):
+    """The tare takes the sensor's offset out; an offset beyond max_tare_force (20 N) or
+    max_tare_moment (2 N m) would take a push on the object for the sensor's and render it
+    as none: the start is refused, before the robot is handed over."""
+    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.sim import SimRobot, SimSensor
+    from odv.experiments.scenario import load_scenario
+
+    sc = load_scenario("fr3_mass", ["run.duration=0.05"])
+    robot = SimRobot(sc)
+    started = []
+    start = robot.start
+    robot.start = lambda: (started.append(1), start())  # type: ignore[method-assign]
+    sensor = _Offset(SimSensor(robot), offset)
+    params = DriverParams(duration=0.05, tare_time=0.0, hold_time=0.0, deadline=1e9)
+    if refused:
+        with pytest.raises(RuntimeError, match=r"the tare would take .* out of the sensor "
+                           r"\(at most 20 N and 2 N m\): is something pressing"):
+            run_driver(robot.cycle, robot, sensor, params)
+        assert not started
+    else:
+        res = run_driver(robot.cycle, robot, sensor, params)
+        assert started
+        np.testing.assert_allclose(res.bias, offset, atol=1e-3)  # the offset, taken out
+
+
+@pytest.mark.parametrize(("key", "value"), [("max_tare_force", 0.0),
+                                            ("max_tare_moment", float("nan")),
+                                            ("max_tare_force", 1e5)])
+def test_the_tare_bounds_are_checked(key, value):
+    from odv.driver.loop import DriverParams
+
+    with pytest.raises(ParameterError, match=key):
+        DriverParams(**{key: value})
+
+
 def test_a_tare_takes_healthy_samples_only():
     """Flagged samples during the tare (NaN) made the bias NaN: every reading after it
     unusable. The tare starts over on one; a sensor that flags every sample refuses the

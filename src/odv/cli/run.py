@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "simulator)")
     p.add_argument("--deadline-ms", type=float, default=None, metavar="MS",
                    help="compute budget of one period (default 0.8 ms; the simulator: none)")
+    p.add_argument("--max-tare", type=float, nargs=2, default=None, metavar=("N", "NM"),
+                   help="the largest sensor offset the tare takes out, force (N) and moment "
+                        "(N m); a larger one refuses the start (default 20 N and 2 N m)")
     p.add_argument("--dry-run", action="store_true",
                    help="check the scenario, the robot, its model and the sensor; move nothing")
     p.add_argument("--out", default=None, metavar="DIR",
@@ -106,6 +109,12 @@ def _run(args: argparse.Namespace) -> int:
     except ParameterError as err:
         raise err.within("run", f"{args.scenario} (with --set)" if args.overrides
                          else args.scenario) from None
+    if args.max_tare is not None:  # checked before anything connects
+        try:
+            _params(scenario, 1.0, args)
+        except ParameterError:
+            raise ParameterError("--max-tare", "must be two finite numbers > 0 (N, N m), at "
+                                 "most 1e4", args.max_tare) from None
     # a budget longer than the period would never see an overrun
     if given_deadline and args.deadline_ms > 1e3 * scenario.run.control_dt:
         raise ParameterError("--deadline-ms", "must be at most the control period "
@@ -122,10 +131,13 @@ def _run(args: argparse.Namespace) -> int:
     return _run_franka(args, scenario, ft_config, mount, out)
 
 
-def _params(scenario, deadline: float):
+def _params(scenario, deadline: float, args: argparse.Namespace | None = None, **kw):
+    """The loop's settings for the scenario; ``args``: the command's (its --max-tare)."""
     from odv.driver.loop import DriverParams
 
-    return DriverParams(duration=scenario.run.duration, deadline=deadline)
+    if args is not None and args.max_tare is not None:
+        kw["max_tare_force"], kw["max_tare_moment"] = args.max_tare
+    return DriverParams(duration=scenario.run.duration, deadline=deadline, **kw)
 
 
 def _supervisor(scenario):
@@ -136,7 +148,7 @@ def _supervisor(scenario):
 
 
 def _run_sim(args, scenario, out: Path) -> int:
-    from odv.driver.loop import DriverParams, run_driver
+    from odv.driver.loop import run_driver
     from odv.driver.sim import SimRobot, SimSensor
 
     robot = SimRobot(scenario)
@@ -146,8 +158,11 @@ def _run_sim(args, scenario, out: Path) -> int:
               f"({robot.n} joints)")
         return 0
     # the plant waits for the controller: no deadline, and one reading is its tare
-    params = DriverParams(duration=scenario.run.duration, tare_time=0.0, deadline=1e9)
-    res = run_driver(robot.cycle, robot, sensor, params, _supervisor(scenario))
+    params = _params(scenario, 1e9, args, tare_time=0.0)
+    try:
+        res = run_driver(robot.cycle, robot, sensor, params, _supervisor(scenario))
+    except RuntimeError as err:  # at the start: the tare refused
+        return _fail(str(err))
     return _write(out, scenario, res, "sim", {}, {"log.csv": robot.run.log.to_csv()})
 
 
@@ -184,7 +199,8 @@ def _run_franka(args, scenario, ft_config, mount, out: Path) -> int:
         if args.dry_run:
             return _dry_run(args, scenario, client, check, mount)
         try:
-            res = run_driver(cycle, robot, sensor, _params(scenario, args.deadline_ms * 1e-3),
+            res = run_driver(cycle, robot, sensor,
+                             _params(scenario, args.deadline_ms * 1e-3, args),
                              _supervisor(scenario))
         except RuntimeError as err:  # at the start: the robot moving, refusing control
             return _fail(str(err))

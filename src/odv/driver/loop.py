@@ -76,6 +76,8 @@ HELD_DWELL = 0.05
 
 #: the longest run (s), as a scenario's run.duration: a day
 MAX_DURATION = 86400.0
+#: the largest tare bound (N or N m): beyond any F/T sensor's range
+MAX_TARE = 1e4
 #: the longest tare, hold and wait for a still robot (s): the robot waits on them
 MAX_WAIT = 60.0
 
@@ -142,7 +144,10 @@ class DriverParams:
     still_qd [rad/s], waiting up to still_timeout [s] for that. hold_time: the robot held
     after the end-of-run stop, before the robot takes over [s]. deadline: the
     compute budget of one period, state in to torque out [s]. max_overruns: periods over the
-    deadline in a row that end the run.
+    deadline in a row that end the run. max_tare_force, max_tare_moment: the largest offset
+    the tare takes out of the sensor, |f| [N] and |n| [N m]; a larger one refuses the start
+    (someone pressing on the object, a sensor not biased, an observer's object that is not
+    the one held: each would be taken for the sensor's offset and rendered as no push).
     """
 
     duration: float = 4.0
@@ -152,9 +157,16 @@ class DriverParams:
     max_overruns: int = 5
     still_qd: float = 0.01
     still_timeout: float = 5.0
+    max_tare_force: float = 20.0
+    max_tare_moment: float = 2.0
 
     def __post_init__(self) -> None:
         val.positive("duration", self.duration, "s")
+        for key, unit in (("max_tare_force", "N"), ("max_tare_moment", "N m")):
+            val.positive(key, getattr(self, key), unit)
+            if getattr(self, key) > MAX_TARE:
+                raise ParameterError(key, f"must be <= {MAX_TARE:g} {unit} (beyond any F/T "
+                                     "sensor's range)", getattr(self, key))
         val.nonnegative("tare_time", self.tare_time, "s")
         val.nonnegative("hold_time", self.hold_time, "s")
         val.positive("deadline", self.deadline, "s")
@@ -394,6 +406,13 @@ def run_driver(cycle: ControlCycle, robot: Robot, sensor: Sensor, params: Driver
     t, q, qd, samples = _tare_samples(robot, sensor, params)
     F_static = static_wrench_E(cycle, q)
     bias = np.mean(samples, axis=0) - F_static
+    f_off, n_off = float(np.linalg.norm(bias[:3])), float(np.linalg.norm(bias[3:]))
+    if not (f_off <= params.max_tare_force and n_off <= params.max_tare_moment):
+        raise RuntimeError(f"the tare would take {f_off:.3g} N and {n_off:.3g} N m out of the "
+                           f"sensor (at most {params.max_tare_force:g} N and "
+                           f"{params.max_tare_moment:g} N m): is something pressing on the "
+                           "object, the sensor not biased, or the observer's object not the "
+                           "one held?")
     sup = None if supervisor is None else SupervisedControlCycle(cycle, supervisor)
     # the end-of-run stop: the supervisor's (without one, the same stop with no checks)
     stopper = sup or SupervisedControlCycle(cycle, SupervisorParams(enabled=False))
