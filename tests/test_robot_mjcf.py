@@ -164,6 +164,26 @@ def test_a_flange_site_is_e_and_a_torque_motor_keeps_its_limit(tmp_path):
     assert not p.has_warnings()
 
 
+def test_a_flange_site_given_by_position_and_quaternion_is_e(tmp_path):
+    """MuJoCo Menagerie's UR5e writes its attachment_site as a position and a quaternion that
+    is not unit (-1 1 0 0): read from the file without compiling it, E is that site."""
+    path = tmp_path / "arm_quat.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<body name="left_finger"',
+        '<site name="attachment_site" pos="0.01 0.1 0.02" quat="-1 1 0 0"/>'
+        '<body name="left_finger"', 1))
+    r = RobotModel(str(path), site="attachment_site")
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    d0 = mujoco.MjData(m0)
+    site = m0.site("attachment_site").id
+    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
+    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
+    mujoco.mj_kinematics(m0, d0)
+    st = r.evaluate(q)
+    np.testing.assert_allclose(st.p_OE, d0.site_xpos[site], atol=1e-12)
+    np.testing.assert_allclose(st.R_OE, d0.site_xmat[site].reshape(3, 3), atol=1e-12)
+
+
 def test_a_gripper_on_a_tendon_with_a_joint_equality_is_left_as_it_is(tmp_path):
     """MuJoCo Menagerie's Panda hand: both fingers on one tendon actuator, coupled by a joint
     equality. The chain's joints get the motors; the gripper keeps its servo, its tendon and

@@ -24,6 +24,8 @@ The controlled joints are then the chain's, in order from the world to the flang
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 
 from odv.errors import ParameterError
@@ -48,9 +50,8 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
         raise ParameterError("site", "not a site of this model, which already holds odv's "
                              "object (body 'object'): name its sensor site (E)", flange)
     pos, quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
-    if site is not None:  # its pose in its body as MuJoCo compiles it (a frame, euler, ...)
-        m = spec.compile()
-        pos, quat = m.site(flange).pos.tolist(), m.site(flange).quat.tolist()
+    if site is not None:
+        pos, quat = _site_pose(spec, site)
     chain: list[mujoco.MjsJoint] = []
     b = body
     while b is not None and b != spec.worldbody:
@@ -94,6 +95,19 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
             key.ctrl = ctrl
     add_held_object(spec, body, pos, quat)
     return names
+
+
+def _site_pose(spec: mujoco.MjSpec, site: mujoco.MjsSite) -> tuple[list[float], list[float]]:
+    """The site's position and unit quaternion in its body: as written when given so (a
+    position and a quaternion, no <frame>), else as MuJoCo compiles them (Euler angles, an
+    axis-angle, a frame around it), which compiles the whole file once more."""
+    if site.frame is None and site.alt.type == mujoco.mjtOrientation.mjORIENTATION_QUAT:
+        q = [float(v) for v in site.quat]
+        norm = math.sqrt(sum(v * v for v in q))
+        if norm > 0.0:
+            return [float(v) for v in site.pos], [v / norm for v in q]
+    m = spec.compile()
+    return m.site(site.name).pos.tolist(), m.site(site.name).quat.tolist()
 
 
 def add_held_object(spec: mujoco.MjSpec, flange: mujoco.MjsBody,
