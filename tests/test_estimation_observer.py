@@ -450,3 +450,29 @@ def test_a_sample_that_is_not_finite_or_absurd_is_refused_and_the_state_kept(arg
         obs.step(*bad)
     assert err.value.key == ("F_m_E", "R_OE", "v_OE_O", "w_OE_O")[arg]
     assert np.isfinite(obs.step(*good)).all() and np.isfinite(first).all()
+
+
+@pytest.mark.parametrize("name, R", [
+    ("scaled", 1.01 * np.eye(3)),
+    ("sheared", np.array([[1.0, 0.01, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])),
+    ("mirrored", np.diag([1.0, 1.0, -1.0])),
+    ("a rotation in degrees", so3_exp([0.0, 0.0, 30.0]) * 57.3),
+])
+def test_a_pose_that_is_not_a_rotation_is_refused_at_reset_and_step(name, R):
+    """A mirrored R_OE has entries within [-1, 1] and rotates the weight the wrong way; a
+    scaled one scales it. Either gives a wrong estimate with no sign of it, so it is refused."""
+    obs = HandlingWrenchObserver(ObserverParams(), DT)
+    with pytest.raises(ParameterError) as err:
+        obs.reset(R, np.zeros(3), np.zeros(3), np.zeros(6))
+    assert err.value.key == "R_OE"
+    obs.reset(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(6))
+    with pytest.raises(ParameterError, match="must be a rotation"):
+        obs.step(np.zeros(6), R, np.zeros(3), np.zeros(3))
+
+
+def test_a_rotation_rounded_to_single_precision_is_accepted():
+    """A driver's pose in float32 is a rotation to about 1e-7: it must pass."""
+    R = so3_exp([0.3, -1.2, 2.5]).astype(np.float32)
+    obs = HandlingWrenchObserver(ObserverParams(), DT)
+    obs.reset(R, np.zeros(3), np.zeros(3), np.zeros(6))
+    assert np.isfinite(obs.step(np.zeros(6), R, np.zeros(3), np.zeros(3))).all()

@@ -45,6 +45,7 @@ from odv.estimation.filters import (
     sq_filter_coeffs,
 )
 from odv.spatial import is_rotation, shift_wrench
+from odv.spatial.kernel import rotation_error
 
 Array = NDArray[np.float64]
 
@@ -62,6 +63,20 @@ METHODS = ("dob", "easy")
 MAX_ABS_WRENCH = 1.0e5
 MAX_ABS_SPEED = 1.0e3
 MAX_ABS_RATE = 1.0e3
+
+
+#: how far a sample's R_OE may be from a rotation (entries of R^T R - I, det R - 1)
+ROTATION_TOL = 1e-6
+
+
+def _require_rotation(R9: Array, R: Array) -> None:
+    """Refuse a pose that is not a rotation, naming it (a scaled, sheared or mirrored R_OE
+    would give a wrong estimate without any sign of it)."""
+    err = rotation_error(R9)
+    if not err <= ROTATION_TOL:
+        off = "an entry is not finite" if err == np.inf else f"off by {err:.3g}"
+        raise ParameterError("R_OE", f"must be a rotation (R^T R = I and det R = 1 to "
+                             f"{ROTATION_TOL:g}; {off})", R)
 
 
 def _per_channel(key: str, value: object) -> Array:
@@ -230,6 +245,7 @@ class HandlingWrenchObserver:
         the object starts with a zero estimate and no transient.
         """
         R = np.eye(3) if R_OE is None else float_array("R_OE", R_OE, (3, 3))
+        _require_rotation(R.reshape(9), R)
         if F_m_E is None:
             K.observer_cold_reset(self.P, self.S, R.reshape(9), 0)
         else:
@@ -257,12 +273,14 @@ class HandlingWrenchObserver:
         R = float_array("R_OE", R_OE, (3, 3))
         v = float_array("v_OE_O", v_OE_O, (3,))
         w = float_array("w_OE_O", w_OE_O, (3,))
-        require_sample(("F_m_E", F, MAX_ABS_WRENCH), ("R_OE", R, 1.0 + 1e-6),
-                       ("v_OE_O", v, MAX_ABS_SPEED), ("w_OE_O", w, MAX_ABS_RATE))
+        require_sample(("F_m_E", F, MAX_ABS_WRENCH), ("v_OE_O", v, MAX_ABS_SPEED),
+                       ("w_OE_O", w, MAX_ABS_RATE))
+        R9 = R.reshape(9)
+        _require_rotation(R9, R)
         v0, v1, v2 = v.tolist()
         w0, w1, w2 = w.tolist()
         S = self.S
-        K.observer_step(self.P, S, F, 0, R.reshape(9), 0, v0, v1, v2, w0, w1, w2)
+        K.observer_step(self.P, S, F, 0, R9, 0, v0, v1, v2, w0, w1, w2)
         return S[K.S_FHAT:K.S_FHAT + 6].copy()
 
     # ------------------------------------------------------------------ outputs

@@ -121,3 +121,20 @@ def so3_log(R, o):
     """The rotation vector w, |w| in [0, pi], with exp([w x]) = R[o:o+9]."""
     w, x, y, z = quat_of(R, o)
     return log_of_quat(w, x, y, z)
+
+
+@njit(cache=True, error_model="numpy")
+def rotation_error(R):
+    """How far the 3x3 R (its 9 entries, row-major) is from a rotation: the largest entry of
+    |R^T R - I| or |det R - 1| (inf for an entry that is not finite)."""
+    for k in range(9):
+        if not math.isfinite(R[k]):
+            return math.inf
+    err = 0.0
+    for i in range(3):
+        for j in range(3):
+            t = R[i] * R[j] + R[3 + i] * R[3 + j] + R[6 + i] * R[6 + j]
+            err = max(err, abs(t - (1.0 if i == j else 0.0)))
+    det = (R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6])
+           + R[2] * (R[3] * R[7] - R[4] * R[6]))
+    return max(err, abs(det - 1.0))
