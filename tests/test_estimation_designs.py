@@ -122,10 +122,11 @@ def _corrupt(text: str, kind: str) -> str | bytes:
     (key, (num, den)), = doc["designs"].items()
     if kind == "bytes":
         return bytes(range(128, 256)) * 8
-    if kind == "digit":  # one digit of one coefficient changed: still a number
+    if kind == "digit":  # the last digit of one coefficient that changes its value
         s = repr(den[1])
-        i = next(i for i in range(len(s) - 1, -1, -1) if s[i].isdigit() and s[i] != "0")
-        den[1] = float(s[:i] + str(int(s[i]) - 1) + s[i + 1:])
+        # (a 17th significant digit one lower can be the same double: then the one before it)
+        den[1] = next(float(t) for i in range(len(s) - 1, -1, -1) if s[i] in "123456789"
+                      and float(t := s[:i] + str(int(s[i]) - 1) + s[i + 1:]) != den[1])
     elif kind == "nan":
         num[0] = float("nan")
     elif kind == "huge":

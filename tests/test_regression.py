@@ -63,9 +63,42 @@ def test_peak_torques_agree_with_the_fixture(runs):
                                rtol=0.03)
 
 
+#: how closely a sampled loop's poles are reproduced in the z-plane. numpy's roots of the
+#: characteristic polynomial move by up to 8e-12 between OpenBLAS's kernels for different CPUs
+#: (OPENBLAS_CORETYPE Haswell, Sandybridge, Prescott: the same code, other rounding).
+Z_TOL = 1e-10
+
+
+def _dominant_tol(key: str, old: dict) -> float:
+    """A sampled loop's dominant wn and zeta come from a pole z = exp(s T) near 1: an error dz
+    in z is an error dz / (2 pi wn T) relative in s, which is 1e-9 (the other scalars'
+    tolerance) for the 0.11 Hz pole of E1's easy loop only if dz < 1.4e-12."""
+    parts = key.split(".")
+    if len(parts) != 6 or parts[2] != "sampled" or not parts[5].startswith("dominant_"):
+        return 1e-9
+    case, time, _, loop, _ = parts[1:]
+    table = old["cases"][case][time]
+    wn = table["loops"][loop]["dominant_wn_hz"]
+    return max(1e-9, Z_TOL / (2 * np.pi * wn * table["dt"]))
+
+
+def _poles(loop: dict) -> np.ndarray:
+    return np.array([complex(re, im) for re, im in loop["poles"]])
+
+
 def test_one_dof_tables_are_unchanged(tmp_path):
     old = json.loads((FIXTURE / "one_dof.json").read_text())
     new = json.loads(write_one_dof_results(tmp_path)["one_dof.json"].read_text())
     assert _numbers(new).keys() == _numbers(old).keys()
     for key, ref in _numbers(old).items():
-        assert _numbers(new)[key] == pytest.approx(ref, rel=1e-9, abs=1e-12), key
+        assert _numbers(new)[key] == pytest.approx(ref, rel=_dominant_tol(key, old),
+                                                   abs=1e-12), key
+    for case, tables in old["cases"].items():
+        for time in ("continuous", "sampled"):
+            for loop, ref in tables[time]["loops"].items():
+                a, b = _poles(ref), _poles(new["cases"][case][time]["loops"][loop])
+                assert a.size == b.size, (case, time, loop)
+                # each old pole has a new one beside it (z: absolute; s: relative to |s|, 1 s^-1)
+                tol = Z_TOL if time == "sampled" else 1e-9 * np.maximum(np.abs(a), 1.0)
+                gap = np.min(np.abs(a[:, None] - b[None, :]), axis=1)
+                assert (gap <= tol).all(), (case, time, loop, gap.max())
