@@ -222,3 +222,36 @@ def test_a_gripper_on_a_tendon_with_a_joint_equality_is_left_as_it_is(tmp_path):
 def test_a_body_of_a_file_that_already_has_the_object_is_not_a_flange():
     with pytest.raises(ParameterError, match="name its sensor site"):
         RobotModel("panda", site="link3")
+
+
+def test_mujocos_gravity_compensation_is_removed_and_the_motors_carry_the_weight(tmp_path):
+    """MuJoCo Menagerie gives some arms gravcomp (Flexiv's Rizon 4 on every link): MuJoCo then
+    carries a body's weight with a force from nowhere. Kept, the controller's gravity torque
+    (MuJoCo's bias forces) would lift the arm. Removed, the file is the same plant as the one
+    without it: the same accelerations under the controller's own gravity torque, which holds
+    the arm."""
+    path = tmp_path / "arm_gravcomp.xml"
+    path.write_text(Path(ARM).read_text().replace("<body ", '<body gravcomp="1" '))
+    assert (mujoco.MjModel.from_xml_path(str(path)).body_gravcomp[1:] == 1.0).all()
+    accelerations = []
+    for file in (ARM, str(path)):
+        p, r = Plant(file, site="hand"), RobotModel(file, site="hand")
+        assert not p.model.body_gravcomp.any() and not r.model.body_gravcomp.any()
+        q = _home(r)
+        p.data.qpos[p.robot.qadr] = q
+        p.data.ctrl[p.robot.actuator_ids] = r.evaluate(q).c  # gravity, at rest
+        mujoco.mj_forward(p.model, p.data)
+        assert not p.data.qfrc_gravcomp.any()
+        accelerations.append(p.data.qacc[p.robot.dadr].copy())
+    np.testing.assert_array_equal(accelerations[1], accelerations[0])
+
+
+def test_odvs_own_kind_of_file_with_gravcomp_is_refused(tmp_path):
+    from odv.robot.model import model_path
+
+    text = Path(model_path("panda")).read_text().replace(
+        '<body name="link3"', '<body gravcomp="1" name="link3"', 1)
+    path = tmp_path / "panda_gravcomp.xml"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match="body 'link3' has gravcomp"):
+        RobotModel(str(path))

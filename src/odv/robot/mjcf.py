@@ -19,6 +19,12 @@ then adds what its own model files carry (docs/robots.md), as it does for a URDF
   E, B, G, H and a placeholder inertial the simulator overwrites;
 * the F/T sensor: MuJoCo ``force``/``torque`` sensors ``ft_force``/``ft_torque`` at site E.
 
+MuJoCo's ``gravcomp`` (MuJoCo Menagerie's stand-in for a robot's own gravity compensation: a
+force from nowhere that carries a body's weight) is removed from every body, as the servos
+are: odv's controller compensates the arm's weight through its motors, within their limits,
+as a real arm's motors do. Left in, the plant would float while the controller's model
+(MuJoCo's bias forces, gravity included) lifted it.
+
 The controlled joints are then the chain's, in order from the world to the flange.
 """
 
@@ -93,6 +99,8 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
             for i in motors:
                 ctrl[i] = 0.0
             key.ctrl = ctrl
+    for b in spec.bodies:  # the motors carry the weight (module doc)
+        b.gravcomp = 0.0
     add_held_object(spec, body, pos, quat)
     return names
 

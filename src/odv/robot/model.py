@@ -306,6 +306,11 @@ def _arm_spec(path: str, site: str) -> tuple[mujoco.MjSpec, str, tuple[str, ...]
         return spec, "E", adapt_arm(spec, site, path)
     if spec.site(site) is not None and spec.body("object") is None:
         return spec, "E", adapt_arm(spec, site, path)
+    floating = next((b.name for b in spec.bodies if b.gravcomp != 0.0), None)
+    if floating is not None:  # the controller's model (MuJoCo's bias forces) has the weight
+        raise ParameterError("model", f"body {floating!r} has gravcomp: MuJoCo would carry its "
+                             "weight in the plant, which odv's controller compensates itself "
+                             "(remove gravcomp)", path)
     return spec, site, None
 
 
