@@ -405,6 +405,17 @@ ARGV = [
      "fewer --periods or a longer run.control_dt", "E2 (with --set): "),
     ("id_no_equals", ["identify", "E2", "--set", "object.mass"], "must look like key=value",
      "--set"),
+    ("robot_no_file", ["robot", "inputs/nope.xml"], "no such MJCF file", "model: "),
+    ("robot_dir", ["robot", "inputs/notes"], "not an MJCF or URDF file", "model: "),
+    ("robot_garbage", ["robot", "inputs/garbage.xml"], "MuJoCo cannot load it", "model: "),
+    ("robot_site", ["robot", "scara", "--site", "nope"], "no such site", "site: "),
+    ("robot_q_short", ["robot", "scara", "--q", "1,2"], "must have shape (3,)", "q: "),
+    ("robot_q_nan", ["robot", "scara", "--q", "1,nan,2"], "must be finite", "q: "),
+    ("robot_q_text", ["robot", "scara", "--q", "1,x,2"], "must be numbers separated by commas",
+     "--q: "),
+    ("robot_q_huge", ["robot", "scara", "--q", "1e308,0,0"], "within 100 rad", "q: "),
+    ("robot_q_range", ["robot", "panda", "--q", "0,0,0,0,0,0,0"],
+     "must be inside the joints' ranges (joint4: 0 is outside", "q: "),
 ]
 
 
@@ -417,6 +428,7 @@ def config_inputs(workdir):
     (workdir / "inputs" / "mount_deg.toml").write_text("rpy_ES = [0.0, 0.0, 90.0]\n")
     (workdir / "inputs" / "mount_key.toml").write_text("xyz = [0.0, 0.0, 0.04]\n")
     (workdir / "inputs" / "mount_sign.toml").write_text("sign = 0.5\n")
+    (workdir / "inputs" / "garbage.xml").write_bytes(b"\x00\xff<mujoco><worldbody>")
     return workdir
 
 

@@ -24,7 +24,7 @@ EXIT_STATUS = """exit status: 0 done; 1 failure (not the input's); 2 bad input (
 
 # Subcommand modules: each defines register(subparsers) and keeps its imports light.
 _COMMANDS = ("odv.cli.analyze", "odv.cli.simulate", "odv.cli.identify", "odv.cli.run",
-             "odv.cli.view", "odv.cli.sweep",)
+             "odv.cli.view", "odv.cli.sweep", "odv.cli.robot")
 
 
 def _register_compile(sub: argparse._SubParsersAction) -> None:
