@@ -21,14 +21,12 @@ def test_a_packaged_arm_is_read_as_its_file_says_and_passes_its_checks():
     m = mujoco.MjModel.from_xml_path(model_path("panda"))
     assert [j.name for j in c.joints] == [f"joint{i}" for i in range(1, 8)]
     for j in c.joints:
-        a = m.actuator(f"motor_{j.name}") if f"motor_{j.name}" in [
-            m.actuator(i).name for i in range(m.nu)] else None
         jj = m.joint(j.name)
+        motor, = (a for a in range(m.nu) if m.actuator_trnid[a, 0] == jj.id)
         assert (j.q_min, j.q_max) == tuple(jj.range)
+        assert j.tau_max == m.actuator_ctrlrange[motor, 1] == -m.actuator_ctrlrange[motor, 0]
         assert j.damping == m.dof_damping[jj.dofadr[0]]
         assert j.armature == m.dof_armature[jj.dofadr[0]]
-        if a is not None:
-            assert j.tau_max == a.ctrlrange[1]
     # E where MuJoCo puts site E at the first keyframe
     d = mujoco.MjData(m)
     d.qpos[:] = m.key_qpos[0]
