@@ -255,3 +255,35 @@ def test_odvs_own_kind_of_file_with_gravcomp_is_refused(tmp_path):
     path.write_text(text)
     with pytest.raises(ParameterError, match="body 'link3' has gravcomp"):
         RobotModel(str(path))
+
+
+@pytest.mark.parametrize("default", [
+    # the flange's childclass: every site added to it would take that class
+    ('<default class="tool"><site euler="0.4 0.2 0.1" fromto="0 0 0 0.1 0 0" type="capsule" '
+     'size="0.01"/></default>', ' childclass="tool"'),
+    # the file's main default for sites
+    ('<site euler="0.4 0.2 0.1" fromto="0 0 0 0.1 0 0" type="capsule" size="0.01"/>', ""),
+])
+def test_e_is_the_flange_frame_whatever_the_files_site_defaults(tmp_path, default):
+    """A default class's orientation or fromto for sites does not turn or move odv's added
+    sites E, B, G, H off the held object's frame: E is the flange body's frame, as MuJoCo
+    compiles the file as written."""
+    cls, childclass = default
+    path = tmp_path / "arm_defaults.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<default class="arm">', cls + '<default class="arm">', 1).replace(
+        '<body name="hand" pos', f'<body name="hand"{childclass} pos', 1))
+    r = RobotModel(str(path), site="hand")
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    d0 = mujoco.MjData(m0)
+    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
+    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
+    mujoco.mj_kinematics(m0, d0)
+    hand = m0.body("hand").id
+    st = r.evaluate(q)
+    np.testing.assert_allclose(st.p_OE, d0.xpos[hand], atol=1e-12)
+    np.testing.assert_allclose(st.R_OE, d0.xmat[hand].reshape(3, 3), atol=1e-12)
+    m = Plant(str(path), site="hand").model  # the simulated plant's E and its sensor too
+    for s in "EBGH":
+        np.testing.assert_array_equal(m.site(s).pos, 0.0)
+        np.testing.assert_array_equal(m.site(s).quat, [1.0, 0.0, 0.0, 0.0])

@@ -128,7 +128,11 @@ def add_held_object(spec: mujoco.MjSpec, flange: mujoco.MjsBody,
                           quat=quat or [1.0, 0.0, 0.0, 0.0])
     obj.mass, obj.inertia, obj.explicitinertial = 0.001, [1e-6, 1e-6, 1e-6], True
     for site in ("E", "B", "G", "H"):
-        obj.add_site(name=site, pos=[0.0, 0.0, 0.0])
+        s = obj.add_site(name=site, pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
+        # the object's own frame, not a default class's orientation or fromto (the flange's
+        # childclass, the file's <default><site euler=...>) turned or moved from it
+        s.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+        s.fromto = [math.nan, 0.0, 0.0, 0.0, 0.0, 0.0]
     for sensor, kind in (("ft_force", mujoco.mjtSensor.mjSENS_FORCE),
                          ("ft_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
         spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="E")
