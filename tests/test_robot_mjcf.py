@@ -287,3 +287,31 @@ def test_e_is_the_flange_frame_whatever_the_files_site_defaults(tmp_path, defaul
     for s in "EBGH":
         np.testing.assert_array_equal(m.site(s).pos, 0.0)
         np.testing.assert_array_equal(m.site(s).quat, [1.0, 0.0, 0.0, 0.0])
+
+
+def test_a_flange_site_given_by_fromto_is_e(tmp_path):
+    """A capsule site written with fromto (MuJoCo places it at the segment's midpoint, its z
+    axis along the segment, whatever pos and quat say): E is that site, as MuJoCo compiles
+    the file as written."""
+    path = tmp_path / "arm_fromto.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<body name="left_finger"',
+        '<site name="attachment_site" type="capsule" size="0.005" fromto="0 0 0.02 0.1 0.1 0.02"'
+        '/><body name="left_finger"', 1))
+    r = RobotModel(str(path), site="attachment_site")
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    d0 = mujoco.MjData(m0)
+    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
+    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
+    mujoco.mj_kinematics(m0, d0)
+    site = m0.site("attachment_site").id
+    hand = m0.body("hand").id
+    R_OH = d0.xmat[hand].reshape(3, 3)
+    # at the segment's midpoint, its z axis along the segment (from the file's numbers)
+    np.testing.assert_allclose(d0.site_xpos[site], d0.xpos[hand] + R_OH @ [0.05, 0.05, 0.02],
+                               atol=1e-12)
+    z = R_OH.T @ d0.site_xmat[site].reshape(3, 3)[:, 2]
+    np.testing.assert_allclose(np.cross(z, [1.0, 1.0, 0.0]), 0.0, atol=1e-12)
+    st = r.evaluate(q)
+    np.testing.assert_allclose(st.p_OE, d0.site_xpos[site], atol=1e-12)
+    np.testing.assert_allclose(st.R_OE, d0.site_xmat[site].reshape(3, 3), atol=1e-12)

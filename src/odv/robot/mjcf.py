@@ -108,8 +108,10 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
 def _site_pose(spec: mujoco.MjSpec, site: mujoco.MjsSite) -> tuple[list[float], list[float]]:
     """The site's position and unit quaternion in its body: as written when given so (a
     position and a quaternion, no <frame>), else as MuJoCo compiles them (Euler angles, an
-    axis-angle, a frame around it), which compiles the whole file once more."""
-    if site.frame is None and site.alt.type == mujoco.mjtOrientation.mjORIENTATION_QUAT:
+    axis-angle, a frame around it, a ``fromto``, which MuJoCo takes over pos and quat),
+    which compiles the whole file once more."""
+    if (site.frame is None and site.alt.type == mujoco.mjtOrientation.mjORIENTATION_QUAT
+            and math.isnan(site.fromto[0])):
         q = [float(v) for v in site.quat]
         norm = math.sqrt(sum(v * v for v in q))
         if norm > 0.0:
