@@ -315,3 +315,26 @@ def test_a_flange_site_given_by_fromto_is_e(tmp_path):
     st = r.evaluate(q)
     np.testing.assert_allclose(st.p_OE, d0.site_xpos[site], atol=1e-12)
     np.testing.assert_allclose(st.R_OE, d0.site_xmat[site].reshape(3, 3), atol=1e-12)
+
+
+@pytest.mark.parametrize("gear", [2.0, -2.0])
+def test_a_servo_with_a_gear_limits_its_joint_to_gear_times_its_forcerange(tmp_path, gear):
+    """A position servo's forcerange bounds its force; the joint gets gear x that force
+    (MuJoCo's joint transmission): j4's servo, forcerange -12..15 with gear +-2, drives j4
+    with up to 24 N m one way and 30 the other, and odv's motor gets the smaller, 24."""
+    path = tmp_path / "arm_gear.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<position name="a4" class="arm" joint="j4" ctrlrange="-3 3" forcerange="-12 15"/>',
+        f'<position name="a4" class="arm" joint="j4" ctrlrange="-3 3" gear="{gear:g}" '
+        'forcerange="-12 15"/>'))
+    m0 = mujoco.MjModel.from_xml_path(str(path))  # the file as written: its servo saturated
+    d0 = mujoco.MjData(m0)
+    dof = m0.joint("j4").dofadr[0]
+    reach = []
+    for target in (-3.0, 3.0):
+        d0.ctrl[m0.actuator("a4").id] = target
+        mujoco.mj_forward(m0, d0)
+        reach.append(abs(d0.qfrc_actuator[dof]))
+    assert sorted(reach) == pytest.approx([24.0, 30.0])
+    r = RobotModel(str(path), site="hand")
+    assert r.tau_max[3] == pytest.approx(min(reach))

@@ -11,10 +11,11 @@ then adds what its own model files carry (docs/robots.md), as it does for a URDF
 * one torque motor per hinge or slide joint between the world and the flange (gear 1,
   ``ctrlrange`` +-the joint's torque limit): an actuator that drove such a joint becomes that
   motor; the limit is the joint's ``actuatorfrcrange``, else the actuator's ``forcerange``
-  (the smaller side, so that the range is symmetric), else, for an actuator that already is
-  a torque motor, its ``ctrlrange`` times its gear; else the file is refused naming the
-  joint. The keyframes' controls of those motors are set to zero (a position target is not a
-  torque). Other actuators (a gripper's) are left as they are: they hold their targets;
+  times its gear (the smaller side, so that the range is symmetric), else, for an actuator
+  that already is a torque motor, its ``ctrlrange`` times its gear; else the file is refused
+  naming the joint. The keyframes' controls of those motors are set to zero (a position
+  target is not a torque). Other actuators (a gripper's) are left as they are: they hold
+  their targets;
 * the held object: a body ``object`` fixed to the flange at E, its frame E, with the sites
   E, B, G, H and a placeholder inertial the simulator overwrites;
 * the F/T sensor: MuJoCo ``force``/``torque`` sensors ``ft_force``/``ft_torque`` at site E.
@@ -148,16 +149,16 @@ def _torque_limit(joint: mujoco.MjsJoint, actuator: mujoco.MjsActuator | None
         return float(min(-lo, hi))
     if actuator is None:
         return None
+    gear = abs(actuator.gear[0])  # the joint's torque is gear x the actuator's force
     if actuator.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
         lo, hi = actuator.forcerange
-        if lo < 0.0 < hi:
-            return float(min(-lo, hi))
+        if lo < 0.0 < hi and gear > 0.0:
+            return float(min(-lo, hi) * gear)
     motor = (actuator.gaintype == mujoco.mjtGain.mjGAIN_FIXED
              and actuator.biastype == mujoco.mjtBias.mjBIAS_NONE
              and actuator.dyntype == mujoco.mjtDyn.mjDYN_NONE and actuator.gainprm[0] == 1.0)
     if motor and actuator.ctrllimited != mujoco.mjtLimited.mjLIMITED_FALSE:
-        lo, hi = actuator.ctrlrange  # a torque motor already: its control is gear x torque
-        gear = abs(actuator.gear[0])
+        lo, hi = actuator.ctrlrange  # a torque motor already: its control is its force
         if lo < 0.0 < hi and gear > 0.0:
             return float(min(-lo, hi) * gear)
     return None
