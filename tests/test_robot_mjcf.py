@@ -338,3 +338,35 @@ def test_a_servo_with_a_gear_limits_its_joint_to_gear_times_its_forcerange(tmp_p
     assert sorted(reach) == pytest.approx([24.0, 30.0])
     r = RobotModel(str(path), site="hand")
     assert r.tau_max[3] == pytest.approx(min(reach))
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    (('actuatorfrcrange="-10 10"', 'actuatorfrcrange="-inf inf"'), "joint j5's torque limit"),
+    (('actuatorfrcrange="-10 10"', 'actuatorfrcrange="-1e-320 1e-320"'), "joint j5's torque"),
+    (('ctrlrange="-3 3" forcerange="-12 15"', 'ctrlrange="-3 3" forcerange="-inf inf"'),
+     "joint j4's torque limit"),
+    # a torque motor's range times its gear overflows
+    (('<position name="a4" class="arm" joint="j4" ctrlrange="-3 3" forcerange="-12 15"/>',
+      '<motor name="a4" joint="j4" ctrlrange="-1e308 1e308" gear="10"/>'),
+     "joint j4's torque limit"),
+])
+def test_a_torque_limit_that_bounds_nothing_is_refused(tmp_path, edit, match):
+    """A joint's torque limit of inf (or one that overflows) would let any torque out; a
+    subnormal one is 0 in the control cycle: refused naming the joint."""
+    path = tmp_path / "arm.xml"
+    path.write_text(Path(ARM).read_text().replace(*edit, 1))
+    with pytest.raises(ParameterError, match=match):
+        RobotModel(str(path), site="hand")
+
+
+@pytest.mark.parametrize("rng", ["-inf inf", "-1e-320 1e-320"])
+def test_odvs_own_model_with_a_motor_range_that_bounds_nothing_is_refused(tmp_path, rng):
+    """odv's own kind of file (the SCARA's): a motor's ctrlrange is its torque limit."""
+    from odv.robot.model import model_path
+
+    text = Path(model_path("scara")).read_text()
+    assert 'ctrlrange="-50 50"' in text
+    path = tmp_path / "scara.xml"
+    path.write_text(text.replace('ctrlrange="-50 50"', f'ctrlrange="{rng}"'))
+    with pytest.raises(ParameterError, match="m2"):
+        RobotModel(str(path))

@@ -32,6 +32,7 @@ The controlled joints are then the chain's, in order from the world to the flang
 from __future__ import annotations
 
 import math
+import sys
 
 import mujoco
 
@@ -82,6 +83,11 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
         if limit is None:
             raise ParameterError("model", f"joint {j.name} has no torque limit (give it "
                                  "actuatorfrcrange, or its actuator a forcerange)", path)
+        if not (math.isfinite(limit) and limit >= sys.float_info.min):  # no bound, or 0
+            raise ParameterError("model", f"joint {j.name}'s torque limit must be finite and "
+                                 "a normal number > 0 (its actuatorfrcrange, else its "
+                                 "actuator's forcerange or ctrlrange times its gear, is "
+                                 f"{limit:g})", path)
         act = driving.get(j.name) or spec.add_actuator(name=f"motor_{j.name}", target=j.name,
                                                        trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()
@@ -149,16 +155,18 @@ def _torque_limit(joint: mujoco.MjsJoint, actuator: mujoco.MjsActuator | None
         return float(min(-lo, hi))
     if actuator is None:
         return None
-    gear = abs(actuator.gear[0])  # the joint's torque is gear x the actuator's force
+    # the joint's torque is gear x the actuator's force (Python floats: an overflow is
+    # inf, refused by the caller, without numpy's warning)
+    gear = abs(float(actuator.gear[0]))
     if actuator.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
         lo, hi = actuator.forcerange
         if lo < 0.0 < hi and gear > 0.0:
-            return float(min(-lo, hi) * gear)
+            return float(min(-lo, hi)) * gear
     motor = (actuator.gaintype == mujoco.mjtGain.mjGAIN_FIXED
              and actuator.biastype == mujoco.mjtBias.mjBIAS_NONE
              and actuator.dyntype == mujoco.mjtDyn.mjDYN_NONE and actuator.gainprm[0] == 1.0)
     if motor and actuator.ctrllimited != mujoco.mjtLimited.mjLIMITED_FALSE:
         lo, hi = actuator.ctrlrange  # a torque motor already: its control is its force
         if lo < 0.0 < hi and gear > 0.0:
-            return float(min(-lo, hi) * gear)
+            return float(min(-lo, hi)) * gear
     return None

@@ -19,7 +19,9 @@ site E is on the body that carries the held object (by default the body of site 
 from __future__ import annotations
 
 import copy
+import math
 import os
+import sys
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -208,9 +210,15 @@ class RobotModel:
                 raise ParameterError("model", "every motor needs a ctrlrange (its torque limit)",
                                      m.actuator(a).name)
             lo, hi = m.actuator_ctrlrange[a]
+            if not (math.isfinite(lo) and math.isfinite(hi)):  # no bound on the torque
+                raise ParameterError("model", "a motor's ctrlrange (its torque limit) must be "
+                                     f"finite, is {lo:g} {hi:g}", m.actuator(a).name)
             if not (lo < 0.0 < hi) or abs(lo + hi) > 1e-9 * hi:
                 raise ParameterError("model", "ctrlrange must be symmetric about 0",
                                      m.actuator(a).name)
+            if hi < sys.float_info.min:  # 0 in the control cycle (odv.fpmode)
+                raise ParameterError("model", "a motor's ctrlrange (its torque limit) must be "
+                                     f"a normal number, is {lo:g} {hi:g}", m.actuator(a).name)
             lim[i] = hi
         return lim
 
