@@ -370,3 +370,32 @@ def test_odvs_own_model_with_a_motor_range_that_bounds_nothing_is_refused(tmp_pa
     path.write_text(text.replace('ctrlrange="-50 50"', f'ctrlrange="{rng}"'))
     with pytest.raises(ParameterError, match="m2"):
         RobotModel(str(path))
+
+
+def test_a_servo_on_a_chain_joint_through_jointinparent_becomes_its_motor(tmp_path):
+    """jointinparent on a hinge is the joint's own transmission: that servo is the joint's
+    drive, made a torque motor with its forcerange (60 N m, the class's), and no servo is
+    left on the joint (it was kept beside an added motor, or the joint refused as having no
+    torque limit)."""
+    path = tmp_path / "arm_jip.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<position name="a3" class="arm" joint="j3"', '<position name="a3" class="arm" '
+        'jointinparent="j3"', 1))
+    r = RobotModel(str(path), site="hand")
+    m = r.model
+    assert r.tau_max[2] == 60.0
+    j3 = m.joint("j3").id
+    on_j3 = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == j3
+             and int(m.actuator_trntype[a]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
+                                                int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))]
+    assert on_j3 == [m.actuator("a3").id] == [r.actuator_ids[2]]
+    assert m.actuator_biastype[on_j3[0]] == mujoco.mjtBias.mjBIAS_NONE
+
+
+def test_a_chain_joint_driven_twice_is_refused_naming_both(tmp_path):
+    path = tmp_path / "arm_twice.xml"
+    path.write_text(Path(ARM).read_text().replace(
+        '<position name="a2"', '<position name="a3b" class="arm" jointinparent="j3"/>'
+        '<position name="a2"', 1))
+    with pytest.raises(ParameterError, match=r"joint j3 is driven by two actuators \(a3b, a3\)"):
+        RobotModel(str(path), site="hand")

@@ -9,10 +9,11 @@ then adds what its own model files carry (docs/robots.md), as it does for a URDF
 (odv.robot.urdf):
 
 * one torque motor per hinge or slide joint between the world and the flange (gear 1,
-  ``ctrlrange`` +-the joint's torque limit): an actuator that drove such a joint becomes that
-  motor; the limit is the joint's ``actuatorfrcrange``, else the actuator's ``forcerange``
-  times its gear (the smaller side, so that the range is symmetric), else, for an actuator
-  that already is a torque motor, its ``ctrlrange`` times its gear; else the file is refused
+  ``ctrlrange`` +-the joint's torque limit): an actuator that drove such a joint (through it,
+  or jointinparent: the same on a hinge or slide; two are refused) becomes that motor; the
+  limit is the joint's ``actuatorfrcrange``, else the actuator's ``forcerange`` times its
+  gear (the smaller side, so that the range is symmetric), else, for an actuator that
+  already is a torque motor, its ``ctrlrange`` times its gear; else the file is refused
   naming the joint. The keyframes' controls of those motors are set to zero (a position
   target is not a torque). Other actuators (a gripper's) are left as they are: they hold
   their targets;
@@ -41,6 +42,7 @@ from odv.errors import ParameterError
 __all__ = ["adapt_arm", "add_held_object"]
 
 _ARM_JOINTS = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+_JOINT_TRN = (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT)
 
 
 def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
@@ -75,8 +77,15 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
     if not all(names) or len(set(names)) != len(names):
         raise ParameterError("model", "every joint to the flange needs a name of its own",
                              path)
-    driving = {a.target: a for a in spec.actuators
-               if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target in names}
+    # on a hinge or slide, jointinparent is the joint's own transmission
+    driving: dict[str, mujoco.MjsActuator] = {}
+    for a in spec.actuators:
+        if a.trntype in _JOINT_TRN and a.target in names:
+            if a.target in driving:
+                raise ParameterError("model", f"joint {a.target} is driven by two actuators "
+                                     f"({driving[a.target].name}, {a.name}): a joint may have "
+                                     "one motor only", path)
+            driving[a.target] = a
     replaced = []
     for j in chain:
         limit = _torque_limit(j, driving.get(j.name))
@@ -91,6 +100,7 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
         act = driving.get(j.name) or spec.add_actuator(name=f"motor_{j.name}", target=j.name,
                                                        trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
         act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         act.ctrlrange = [-limit, limit]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
