@@ -399,3 +399,25 @@ def test_a_chain_joint_driven_twice_is_refused_naming_both(tmp_path):
         '<position name="a2"', 1))
     with pytest.raises(ParameterError, match=r"joint j3 is driven by two actuators \(a3b, a3\)"):
         RobotModel(str(path), site="hand")
+
+
+def test_a_gripper_on_a_cable_between_sites_loads_as_the_controllers_model(tmp_path):
+    """A spatial tendon between two sites of the fingers (a gripper's cable) keeps the
+    controller's model (no geometry) from leaving out the sites: the file is compiled whole,
+    adapted at the flange named (the whole file was compiled again without odv's E, and the
+    load refused with 'no such site' E)."""
+    text = Path(ARM).read_text()
+    text = text.replace('<joint name="finger_l"', '<site name="s_left" pos="0 0 0.02"/>'
+                        '<joint name="finger_l"', 1)
+    text = text.replace('<joint name="finger_r"', '<site name="s_right" pos="0 0 0.02"/>'
+                        '<joint name="finger_r"', 1)
+    text = text.replace("<actuator>", '<tendon><spatial name="cable"><site site="s_left"/>'
+                        '<site site="s_right"/></spatial></tendon><actuator>')
+    path = tmp_path / "arm_cable.xml"
+    path.write_text(text)
+    r = RobotModel(str(path), site="hand")
+    assert r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    full = RobotModel(str(path), site="hand", geometry=True)
+    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
+    np.testing.assert_array_equal(r.evaluate(q).p_OE, full.evaluate(q).p_OE)
+    np.testing.assert_array_equal(r.evaluate(q).M, full.evaluate(q).M)

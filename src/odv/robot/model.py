@@ -329,7 +329,8 @@ def _compile_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
     of the arm: the SCARA's wall) that carry neither a body nor ``site``: mj_kinematics
     places each of them at every evaluation, and the robot model's M, c, J and E's pose are
     the same to the bit without them."""
-    spec, site, joints = _arm_spec(path, site)
+    named = site  # as the caller named it: the flange of a file odv adapts
+    spec, site, joints = _arm_spec(path, named)
     mode = spec.compiler.inertiafromgeom
     from_geoms = mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or (
         mode == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
@@ -344,7 +345,7 @@ def _compile_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
     try:
         return _Loaded(spec.compile(), site, joints)
     except ValueError:  # something else names a geom or a site (a tendon's wrap, a site
-        return _Loaded(_arm_spec(path, site)[0].compile(), site, joints)  # actuator): all
+        return _Loaded(_arm_spec(path, named)[0].compile(), site, joints)  # actuator): all
 
 
 def _body_to_site(m: mujoco.MjModel, body: int, site: int) -> tuple[Array, Array]:
