@@ -421,3 +421,49 @@ def test_a_gripper_on_a_cable_between_sites_loads_as_the_controllers_model(tmp_p
     q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
     np.testing.assert_array_equal(r.evaluate(q).p_OE, full.evaluate(q).p_OE)
     np.testing.assert_array_equal(r.evaluate(q).M, full.evaluate(q).M)
+
+
+_SITES = ('<site name="s_base" pos="0.05 0 0.1"/>', '<site name="s_left" pos="0 0 0.02"/>',
+          '<site name="s_right" pos="0 0 0.02"/>')
+
+
+def _with_actuator(tmp_path: Path, tendon: str, actuator: str) -> str:
+    text = Path(ARM).read_text()
+    text = text.replace('<joint name="j1"', _SITES[0] + '<joint name="j1"', 1)
+    text = text.replace('<joint name="finger_l"', _SITES[1] + '<joint name="finger_l"', 1)
+    text = text.replace('<joint name="finger_r"', _SITES[2] + '<joint name="finger_r"', 1)
+    text = text.replace("<actuator>", f"<tendon>{tendon}</tendon><actuator>{actuator}")
+    path = tmp_path / "arm_extra.xml"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize(("tendon", "actuator", "joint"), [
+    # a coupled wrist: one servo on a fixed tendon over j5 and j6
+    ('<fixed name="t"><joint joint="j5" coef="1"/><joint joint="j6" coef="1"/></fixed>',
+     '<position name="x" tendon="t" kp="50" forcerange="-5 5"/>', "j5"),
+    # a cable from the base to a finger: every joint from j2 to j6 changes its length
+    ('<spatial name="t"><site site="s_base"/><site site="s_left"/></spatial>',
+     '<position name="x" tendon="t" kp="50" ctrlrange="0 1" forcerange="-5 5"/>', "j2"),
+    # a thruster on a finger pushes on the whole arm
+    ("", '<motor name="x" site="s_left" gear="0 0 1 0 0 0" ctrlrange="-1 1"/>', "j1"),
+])
+def test_another_actuator_acting_on_a_chain_joint_is_refused(tmp_path, tendon, actuator, joint):
+    """Any actuator other than the joint's motor that applies a force to a controlled joint
+    would be a force odv's model does not know (a servo left on the arm): refused, naming
+    it and the joint (it was kept as it is and pulled on the arm in the plant)."""
+    path = _with_actuator(tmp_path, tendon, actuator)
+    mujoco.MjModel.from_xml_path(path)  # a valid MJCF
+    with pytest.raises(ParameterError, match=f"actuator x acts on the controlled joint {joint}"):
+        RobotModel(path, site="hand")
+
+
+def test_a_cable_between_the_fingers_is_the_grippers_and_left_as_it_is(tmp_path):
+    """A spatial tendon from finger to finger moves with the hand as one: no chain joint
+    changes its length, and its servo stays (the gripper's)."""
+    path = _with_actuator(tmp_path, '<spatial name="t"><site site="s_left"/>'
+                          '<site site="s_right"/></spatial>',
+                          '<position name="x" tendon="t" kp="50" ctrlrange="0 1"/>')
+    r = RobotModel(path, site="hand")
+    assert r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    assert r.model.actuator("x").trntype == mujoco.mjtTrn.mjTRN_TENDON

@@ -12,8 +12,9 @@ other MJCF loads by path, and so does a URDF (odv.robot.urdf adds the object, th
 the motors; ``site`` then names the flange link, by default the last link of the chain).
 
 Conventions a model file follows (the packaged ones' README): each controlled joint is a
-hinge or slide driven by one ``<motor>`` (gear 1, ``ctrlrange`` = the torque limit); the
-site E is on the body that carries the held object (by default the body of site ``E``).
+hinge or slide driven by one ``<motor>`` (gear 1, ``ctrlrange`` = the torque limit) and no
+other actuator (a tendon over it, sites it moves apart: refused by name); the site E is on
+the body that carries the held object (by default the body of site ``E``).
 """
 
 from __future__ import annotations
@@ -156,6 +157,14 @@ class RobotModel:
         if (self.actuator_ids < 0).any():
             missing = [self.joint_names[i] for i in np.flatnonzero(self.actuator_ids < 0)]
             raise ParameterError("joints", "every joint needs a motor", missing)
+        own = {int(a) for a in self.actuator_ids}
+        for a in range(m.nu):  # another actuator on a controlled joint: a force odv's
+            j = -1 if a in own else _joint_acted_on(m, a, set(jids))  # model does not know
+            if j >= 0:
+                raise ParameterError("model", f"actuator {m.actuator(a).name or a} acts on "
+                                     f"the controlled joint {m.joint(j).name} (a joint, a "
+                                     "tendon over it, or sites it moves apart): a controlled "
+                                     "joint is driven by its motor only", self.path)
         self.tau_max = self._torque_limits()
         limited = m.jnt_limited[jids].astype(bool)
         rng = m.jnt_range[jids]
@@ -346,6 +355,45 @@ def _compile_mjcf(path: str, geometry: bool, site: str) -> _Loaded:
         return _Loaded(spec.compile(), site, joints)
     except ValueError:  # something else names a geom or a site (a tendon's wrap, a site
         return _Loaded(_arm_spec(path, named)[0].compile(), site, joints)  # actuator): all
+
+
+def _joint_acted_on(m: mujoco.MjModel, a: int, controlled: set[int]) -> int:
+    """A controlled joint actuator ``a`` applies a force to (-1: none): through the joint, a
+    tendon with the joint in it, or a tendon, site or slider-crank transmission between
+    bodies that joint moves apart (a force at a single site pushes on every joint above
+    it). An adhesion (body) transmission, which acts through contacts, is not looked at."""
+    trn, obj, ref = (int(m.actuator_trntype[a]), int(m.actuator_trnid[a, 0]),
+                     int(m.actuator_trnid[a, 1]))
+    T = mujoco.mjtTrn
+    if trn in (int(T.mjTRN_JOINT), int(T.mjTRN_JOINTINPARENT)):
+        return obj if obj in controlled else -1
+    bodies: list[int] = []
+    if trn == int(T.mjTRN_TENDON):
+        adr = int(m.tendon_adr[obj])
+        for w in range(adr, adr + int(m.tendon_num[obj])):
+            kind, o = int(m.wrap_type[w]), int(m.wrap_objid[w])
+            if kind == int(mujoco.mjtWrap.mjWRAP_JOINT):
+                if o in controlled:
+                    return o
+            elif kind == int(mujoco.mjtWrap.mjWRAP_SITE):
+                bodies.append(int(m.site_bodyid[o]))
+            elif kind in (int(mujoco.mjtWrap.mjWRAP_SPHERE), int(mujoco.mjtWrap.mjWRAP_CYLINDER)):
+                bodies.append(int(m.geom_bodyid[o]))
+    elif trn in (int(T.mjTRN_SITE), int(T.mjTRN_SLIDERCRANK)):
+        bodies = [int(m.site_bodyid[obj]), int(m.site_bodyid[ref]) if ref >= 0 else 0]
+    above = [_joints_above(m, b) & controlled for b in bodies]
+    apart = above[0].union(*above) - above[0].intersection(*above) if above else set()
+    return min(apart) if apart else -1
+
+
+def _joints_above(m: mujoco.MjModel, body: int) -> set[int]:
+    """The joints between the world and ``body`` (its own included)."""
+    out: set[int] = set()
+    while body > 0:
+        adr = int(m.body_jntadr[body])
+        out.update(range(adr, adr + int(m.body_jntnum[body])))
+        body = int(m.body_parentid[body])
+    return out
 
 
 def _body_to_site(m: mujoco.MjModel, body: int, site: int) -> tuple[Array, Array]:
