@@ -476,3 +476,26 @@ def test_a_rotation_rounded_to_single_precision_is_accepted():
     obs = HandlingWrenchObserver(ObserverParams(), DT)
     obs.reset(R, np.zeros(3), np.zeros(3), np.zeros(6))
     assert np.isfinite(obs.step(np.zeros(6), R, np.zeros(3), np.zeros(3))).all()
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, 1e308])
+@pytest.mark.parametrize("arg", ["F_m_E", "v_OE_O", "w_OE_O"])
+def test_a_reset_on_a_sample_that_is_not_finite_or_absurd_is_refused_and_the_state_kept(
+        arg, value):
+    """reset() starts the filters at the steady state of its inputs: a NaN there was taken
+    into every filter state, and every estimate after it was NaN, healthy samples or not
+    (step() refuses the same sample)."""
+    obs = HandlingWrenchObserver(ObserverParams(), DT)
+    good = {"R_OE": np.eye(3), "v_OE_O": np.zeros(3), "w_OE_O": np.zeros(3),
+            "F_m_E": np.zeros(6)}
+    obs.reset(**good)
+    obs.step(good["F_m_E"], good["R_OE"], good["v_OE_O"], good["w_OE_O"])
+    before = obs.S.copy()
+    bad = {**good, arg: good[arg].copy()}
+    bad[arg][1] = value
+    with pytest.raises(ParameterError) as err:
+        obs.reset(**bad)
+    assert err.value.key == arg
+    np.testing.assert_array_equal(obs.S, before)
+    assert np.isfinite(obs.step(good["F_m_E"], good["R_OE"], good["v_OE_O"],
+                                good["w_OE_O"])).all()

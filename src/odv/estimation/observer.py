@@ -242,7 +242,9 @@ class HandlingWrenchObserver:
         With no ``F_m_E`` every filter state is zero (cold start: a held object then shows a
         transient of its weight). With the current pose, twist and sensor reading the filters
         start at the steady state of these inputs held constant, so a robot at rest holding
-        the object starts with a zero estimate and no transient.
+        the object starts with a zero estimate and no transient. The inputs are refused as
+        :meth:`step` refuses them (a NaN or absurd one would stay in the filters' state),
+        and the state is then left as it was.
         """
         R = np.eye(3) if R_OE is None else float_array("R_OE", R_OE, (3, 3))
         _require_rotation(R.reshape(9), R)
@@ -250,12 +252,13 @@ class HandlingWrenchObserver:
             K.observer_cold_reset(self.P, self.S, R.reshape(9), 0)
         else:
             F = float_array("F_m_E", F_m_E, (6,))
-            v = (0.0, 0.0, 0.0) if v_OE_O is None else float_array("v_OE_O", v_OE_O,
-                                                                      (3,)).tolist()
-            w = (0.0, 0.0, 0.0) if w_OE_O is None else float_array("w_OE_O", w_OE_O,
-                                                                      (3,)).tolist()
-            K.observer_reset(self.P, self.S, F, 0, R.reshape(9), 0, v[0], v[1], v[2],
-                             w[0], w[1], w[2])
+            v = np.zeros(3) if v_OE_O is None else float_array("v_OE_O", v_OE_O, (3,))
+            w = np.zeros(3) if w_OE_O is None else float_array("w_OE_O", w_OE_O, (3,))
+            require_sample(("F_m_E", F, MAX_ABS_WRENCH), ("v_OE_O", v, MAX_ABS_SPEED),
+                           ("w_OE_O", w, MAX_ABS_RATE))
+            v0, v1, v2 = v.tolist()
+            w0, w1, w2 = w.tolist()
+            K.observer_reset(self.P, self.S, F, 0, R.reshape(9), 0, v0, v1, v2, w0, w1, w2)
         return self.S[K.S_FHAT:K.S_FHAT + 6].copy()
 
     def step(self, F_m_E: ArrayLike, R_OE: ArrayLike, v_OE_O: ArrayLike,
