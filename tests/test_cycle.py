@@ -238,3 +238,22 @@ def test_all_six_components_on_a_planar_robot():
         vertical[rendered] = c.F_a_E_O_hat[2]
     assert abs(vertical["all"]) > 1.5  # the vertical force reaches the VIM ...
     assert vertical["robot"] == 0.0  # ... only when asked: a planar robot cannot render it
+
+
+@pytest.mark.parametrize(("arg", "value"), [(0, np.nan), (0, 1e300), (1, np.inf), (1, 1e308)])
+def test_a_reset_on_a_sample_step_would_refuse_is_refused_and_changes_nothing(arg, value):
+    """reset(q, F) with |q| beyond MAX_ABS_Q (1e300 rad: no pose) put the virtual object at
+    a pose of no meaning and the arm was driven at its torque limits from then on; a sensor
+    reading of 1e308 overflowed the observer. Refused, naming it, and the cycle runs on as
+    it was reset before."""
+    c = _scara()
+    tau0 = c.step(Q_SCARA, np.zeros(3), F_SCARA)
+    vim, W = c.vim, c.W.copy()
+    bad = [Q_SCARA.copy(), F_SCARA.copy()]
+    bad[arg][0] = value
+    with pytest.raises(ParameterError) as err:
+        c.reset(*bad)
+    assert err.value.key == ("q", "F_m_E")[arg]
+    assert c.vim is vim
+    np.testing.assert_array_equal(c.W, W)
+    np.testing.assert_array_equal(c.step(Q_SCARA, np.zeros(3), F_SCARA), tau0)

@@ -40,7 +40,7 @@ from numba import njit, typeof
 from numpy.typing import ArrayLike, NDArray
 
 from odv import validation as val
-from odv.arrays import float_array, writable
+from odv.arrays import float_array, require_sample, writable
 from odv.control import passivity as PO
 from odv.control import task_space as TS
 from odv.control.task_space import MAX_ABS_Q, MAX_ABS_QD, ControllerParams, ModelFollowingController
@@ -325,7 +325,9 @@ class ControlCycle:
     the twist directions the robot spans at E at reset (the planar SCARA: v_x, v_y, w_z, eq.
     27); "all" passes all six (the controller renders the robot's directions either way).
     ``reset(q, F_m_E)`` starts at rest holding the object (sensor reading F_m_E): the virtual
-    object where the real one is, C at G, zero estimate. ``step(q, qd, F_m_E) -> tau`` (N m).
+    object where the real one is, C at G, zero estimate (a q or F_m_E that ``step`` would
+    refuse as a sample is a ParameterError, and nothing is changed). ``step(q, qd, F_m_E) ->
+    tau`` (N m).
     The signals of the last cycle stay readable (``F_Ba_B_hat``, ``F_a_E_O_hat``, ``p_ref``,
     ``R_ref``, ``V_ref``, ``A_ref``, ``tau``, ``bad_samples``) and the blocks are
     ``observer``, ``vim``, ``controller``. What a driver sends to the robot is ``interface``:
@@ -370,8 +372,9 @@ class ControlCycle:
     def reset(self, q: ArrayLike, F_m_E: ArrayLike) -> None:
         qa = float_array("q", q, (self._n,))
         Fa = float_array("F_m_E", F_m_E, (6,))
-        if not (np.isfinite(qa).all() and np.isfinite(Fa).all()):
-            raise ValueError("reset: q and F_m_E must be finite")
+        # as step() refuses a sample, before any block changes (a q of 1e300 put the
+        # virtual object at a pose of no meaning, driven at full torque from then on)
+        require_sample(("q", qa, MAX_ABS_Q), ("F_m_E", Fa, MAX_ABS_WRENCH))
         st = self.robot.evaluate(qa)
         B = self.robot.rendered_basis(qa)  # the directions the controller renders
         # what of the estimate drives the VIM: those directions (eq. 27), or all six
