@@ -467,3 +467,16 @@ def test_a_cable_between_the_fingers_is_the_grippers_and_left_as_it_is(tmp_path)
     r = RobotModel(path, site="hand")
     assert r.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
     assert r.model.actuator("x").trntype == mujoco.mjtTrn.mjTRN_TENDON
+
+
+def test_a_keyframe_with_more_controls_than_the_file_has_actuators_is_refused(tmp_path):
+    """MuJoCo refuses the file as written (8 controls, 6 actuators); with odv's two added
+    motors the count matched, and the two extra values were dropped without a word."""
+    path = tmp_path / "arm_key.xml"
+    path.write_text(Path(ARM).read_text().replace('ctrl="0.3 0.6 -1.2 0.2 0.02 0.02"',
+                                                  'ctrl="0.3 0.6 -1.2 0.2 0.02 0.02 5 5"'))
+    with pytest.raises(ValueError, match="ctrl size"):
+        mujoco.MjModel.from_xml_path(str(path))
+    with pytest.raises(ParameterError, match="keyframe home has 8 controls; the file has 6 "
+                       "actuators"):
+        RobotModel(str(path), site="hand")

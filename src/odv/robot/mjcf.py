@@ -86,6 +86,7 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
                                      f"({driving[a.target].name}, {a.name}): a joint may have "
                                      "one motor only", path)
             driving[a.target] = a
+    n_file = len(spec.actuators)  # the file's own, before odv adds any
     replaced = []
     for j in chain:
         limit = _torque_limit(j, driving.get(j.name))
@@ -109,8 +110,11 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
         replaced.append(act)
     order = list(spec.actuators)
     motors = [order.index(a) for a in replaced]
-    for key in spec.keys:  # a position target is not a torque
+    for k, key in enumerate(spec.keys):  # a position target is not a torque
         ctrl = list(key.ctrl)
+        if len(ctrl) > n_file:  # MuJoCo refuses it; padded for the added motors, it fit
+            raise ParameterError("model", f"keyframe {key.name or k} has {len(ctrl)} controls; "
+                                 f"the file has {n_file} actuators", path)
         if ctrl:
             ctrl += [0.0] * (len(order) - len(ctrl))
             for i in motors:
