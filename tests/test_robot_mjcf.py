@@ -228,8 +228,8 @@ def test_mujocos_gravity_compensation_is_removed_and_the_motors_carry_the_weight
     """MuJoCo Menagerie gives some arms gravcomp (Flexiv's Rizon 4 on every link): MuJoCo then
     carries a body's weight with a force from nowhere. Kept, the controller's gravity torque
     (MuJoCo's bias forces) would lift the arm. Removed, the file is the same plant as the one
-    without it: the same accelerations under the controller's own gravity torque, which holds
-    the arm."""
+    without it: the same accelerations under the controller's own gravity torque (kept, it
+    would add M^-1 g to them; the plant's statics are the test above's)."""
     path = tmp_path / "arm_gravcomp.xml"
     path.write_text(Path(ARM).read_text().replace("<body ", '<body gravcomp="1" '))
     assert (mujoco.MjModel.from_xml_path(str(path)).body_gravcomp[1:] == 1.0).all()
