@@ -47,6 +47,7 @@ def test_what_the_controller_does_not_model_is_listed(tmp_path):
     the controller's law has no term for; gravcomp is removed and said so."""
     text = Path(ARM).read_text()
     text = text.replace('<joint name="j2"', '<joint name="j2" stiffness="5"', 1)
+    text = text.replace('<joint name="j4"', '<joint name="j4" damping="0.5 0.2"', 1)
     text = text.replace("<body ", '<body gravcomp="1" ', 1)
     # two spheres at joint j2's centre, one on the world and one on the link j2 turns
     text = text.replace("</worldbody>", '<geom name="post" type="sphere" size="0.05" '
@@ -60,6 +61,7 @@ def test_what_the_controller_does_not_model_is_listed(tmp_path):
     c = check_robot(str(path), "hand")
     said = "; ".join(c.unmodelled)
     assert "joint j2's spring (5)" in said and "equality constraint" in said
+    assert "joint j4's nonlinear damping" in said
     assert "contact between world and upper" in said, said
     assert any("gravcomp removed from 1 bodies" in a for a in c.adapted)
     assert any("6 torque motors" in a for a in c.adapted)

@@ -480,3 +480,51 @@ def test_a_keyframe_with_more_controls_than_the_file_has_actuators_is_refused(tm
     with pytest.raises(ParameterError, match="keyframe home has 8 controls; the file has 6 "
                        "actuators"):
         RobotModel(str(path), site="hand")
+
+
+def _edited(tmp_path: Path, name: str, old: str, new: str) -> str:
+    text = Path(ARM).read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1))
+    return str(path)
+
+
+def test_an_actuators_rotor_inertia_and_damping_stay_with_its_joint(tmp_path):
+    """MuJoCo 4's actuator armature and damping act on the joint times gear^2 (the rotor's
+    inertia and back-EMF through the reduction). Made a gear-1 motor, the servo would have
+    lost three quarters of them at gear 2; they are moved to the joint, so the arm is the
+    same plant as one written with them on the joint, and the controller's damping
+    compensation (RobotModel.viscous) has them."""
+    a3 = '<position name="a3" class="arm" joint="j3" ctrlrange="-2.5 2.5"/>'
+    on_actuator = _edited(tmp_path, "act.xml", a3, a3.replace(
+        "/>", ' gear="2" forcerange="-6 6" armature="0.5" damping="3"/>'))
+    j3 = '<joint name="j3" class="arm" axis="0 1 0" range="-2.5 2.5"/>'
+    text = Path(on_actuator).read_text().replace(
+        ' armature="0.5" damping="3"', "", 1).replace(j3, j3.replace(
+            "/>", ' armature="2.05" damping="12.5"/>'), 1)  # the class's 0.05 and 0.5 too
+    on_joint = tmp_path / "joint.xml"
+    on_joint.write_text(text)
+    plants = [Plant(str(f), site="hand") for f in (on_actuator, on_joint)]
+    for p in plants:
+        p.data.qpos[p.robot.qadr] = _home(p.robot)
+        p.data.qvel[p.robot.dadr] = np.linspace(-1.0, 1.0, 6)
+        mujoco.mj_forward(p.model, p.data)
+    M = [np.zeros((p.model.nv, p.model.nv)) for p in plants]
+    for p, Mi in zip(plants, M, strict=True):
+        mujoco.mj_fullM(p.model, p.data, Mi)
+    np.testing.assert_array_equal(M[0], M[1])
+    np.testing.assert_array_equal(plants[0].data.qfrc_passive, plants[1].data.qfrc_passive)
+    assert plants[0].robot.viscous[2] == 12.5 and plants[0].robot.tau_max[2] == 12.0
+
+
+@pytest.mark.parametrize(("attrs", "match"), [
+    (' delay="0.01" nsample="20"', "delays its force by 0.01 s"),
+    (' damping="3 1"', "has a nonlinear damping"),
+])
+def test_an_actuator_delay_or_nonlinear_damping_on_a_chain_joint_is_refused(tmp_path, attrs,
+                                                                              match):
+    a3 = '<position name="a3" class="arm" joint="j3" ctrlrange="-2.5 2.5"/>'
+    path = _edited(tmp_path, "arm.xml", a3, a3.replace("/>", attrs + "/>"))
+    with pytest.raises(ParameterError, match=f"actuator a3 {match}"):
+        RobotModel(path, site="hand")

@@ -36,6 +36,7 @@ import math
 import sys
 
 import mujoco
+import numpy as np
 
 from odv.errors import ParameterError
 
@@ -100,6 +101,7 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
                                  f"{limit:g})", path)
         act = driving.get(j.name) or spec.add_actuator(name=f"motor_{j.name}", target=j.name,
                                                        trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        _rotor_to_joint(act, j, path)
         act.set_to_motor()
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
         act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -124,6 +126,35 @@ def adapt_arm(spec: mujoco.MjSpec, flange: str, path: str) -> tuple[str, ...]:
         b.gravcomp = 0.0
     add_held_object(spec, body, pos, quat)
     return names
+
+
+def _rotor_to_joint(act: mujoco.MjsActuator, joint: mujoco.MjsJoint, path: str) -> None:
+    """An actuator's own armature and damping (MuJoCo 4's, the motor's rotor and its
+    back-EMF: gear^2 times them act on the joint) moved to the joint, where they stay when the
+    actuator becomes a gear-1 motor and where odv's controller reads them (M, the damping it
+    compensates). A delay of its force (``delay``) is refused: odv's controller would not
+    know the plant's torque arrives late."""
+    name = act.name or f"the actuator of {joint.name}"
+    if getattr(act, "delay", 0.0) > 0.0:
+        raise ParameterError("model", f"actuator {name} delays its force by {act.delay:g} s, "
+                             "a delay odv's controller does not model (remove it)", path)
+    g2 = float(act.gear[0]) ** 2
+    damping = getattr(act, "damping", None)
+    if damping is not None and any(damping):
+        if any(damping[1:]):
+            raise ParameterError("model", f"actuator {name} has a nonlinear damping, which "
+                                 "odv's controller does not model (keep its linear term)",
+                                 path)
+        if np.ndim(joint.damping):  # MuJoCo 4: [linear, polynomial terms]
+            jd = list(joint.damping)
+            jd[0] += g2 * float(damping[0])
+            joint.damping = jd
+        else:
+            joint.damping = joint.damping + g2 * float(damping[0])
+        act.damping = [0.0] * len(damping)
+    if getattr(act, "armature", 0.0):
+        joint.armature = joint.armature + g2 * act.armature
+        act.armature = 0.0
 
 
 def _site_pose(spec: mujoco.MjSpec, site: mujoco.MjsSite) -> tuple[list[float], list[float]]:

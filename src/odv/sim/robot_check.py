@@ -218,9 +218,16 @@ def _unmodelled(plant: Plant, q: Array) -> tuple[str, ...]:
     m, d = plant.model, plant.data
     r = plant.robot
     out = []
-    for name, j in zip(r.joint_names, r.joint_ids, strict=True):
+    for name, j, dof in zip(r.joint_names, r.joint_ids, r.dadr, strict=True):
         if m.jnt_stiffness[j] != 0.0:
             out.append(f"joint {name}'s spring ({m.jnt_stiffness[j]:.4g})")
+        if hasattr(m, "dof_dampingpoly") and m.dof_dampingpoly[dof].any():
+            out.append(f"joint {name}'s nonlinear damping")
+    for name, a in zip(r.joint_names, r.actuator_ids, strict=True):
+        if getattr(m, "actuator_damping", np.zeros(m.nu))[a] != 0.0:
+            out.append(f"motor {m.actuator(a).name or a}'s damping (on joint {name})")
+        if getattr(m, "actuator_delay", np.zeros(m.nu))[a] != 0.0:
+            out.append(f"motor {m.actuator(a).name or a}'s delay")
     for t in range(m.ntendon):
         if m.tendon_stiffness[t] != 0.0 or m.tendon_damping[t] != 0.0:
             out.append(f"tendon {m.tendon(t).name or t}'s spring or damper")
