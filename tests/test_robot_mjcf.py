@@ -26,6 +26,16 @@ def _home(r: RobotModel) -> np.ndarray:
     return r.model.key("home").qpos[r.qadr].copy()
 
 
+def _as_written(path: Path, r: RobotModel) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndarray]:
+    """MuJoCo's model of the file as written (no odv), posed at one q of r's joints."""
+    m0 = mujoco.MjModel.from_xml_path(str(path))
+    d0 = mujoco.MjData(m0)
+    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
+    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
+    mujoco.mj_kinematics(m0, d0)
+    return m0, d0, q
+
+
 def test_the_flange_chain_gets_torque_motors_and_the_gripper_keeps_its_servos():
     r = RobotModel(ARM, site="hand")
     m = r.model
@@ -173,12 +183,8 @@ def test_a_flange_site_given_by_position_and_quaternion_is_e(tmp_path):
         '<site name="attachment_site" pos="0.01 0.1 0.02" quat="-1 1 0 0"/>'
         '<body name="left_finger"', 1))
     r = RobotModel(str(path), site="attachment_site")
-    m0 = mujoco.MjModel.from_xml_path(str(path))
-    d0 = mujoco.MjData(m0)
+    m0, d0, q = _as_written(path, r)
     site = m0.site("attachment_site").id
-    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
-    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
-    mujoco.mj_kinematics(m0, d0)
     st = r.evaluate(q)
     np.testing.assert_allclose(st.p_OE, d0.site_xpos[site], atol=1e-12)
     np.testing.assert_allclose(st.R_OE, d0.site_xmat[site].reshape(3, 3), atol=1e-12)
@@ -274,11 +280,7 @@ def test_e_is_the_flange_frame_whatever_the_files_site_defaults(tmp_path, defaul
         '<default class="arm">', cls + '<default class="arm">', 1).replace(
         '<body name="hand" pos', f'<body name="hand"{childclass} pos', 1))
     r = RobotModel(str(path), site="hand")
-    m0 = mujoco.MjModel.from_xml_path(str(path))
-    d0 = mujoco.MjData(m0)
-    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
-    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
-    mujoco.mj_kinematics(m0, d0)
+    m0, d0, q = _as_written(path, r)
     hand = m0.body("hand").id
     st = r.evaluate(q)
     np.testing.assert_allclose(st.p_OE, d0.xpos[hand], atol=1e-12)
@@ -299,11 +301,7 @@ def test_a_flange_site_given_by_fromto_is_e(tmp_path):
         '<site name="attachment_site" type="capsule" size="0.005" fromto="0 0 0.02 0.1 0.1 0.02"'
         '/><body name="left_finger"', 1))
     r = RobotModel(str(path), site="attachment_site")
-    m0 = mujoco.MjModel.from_xml_path(str(path))
-    d0 = mujoco.MjData(m0)
-    q = np.array([0.3, -0.4, 0.9, 0.2, -0.6, 1.1])
-    d0.qpos[[m0.joint(j).qposadr[0] for j in r.joint_names]] = q
-    mujoco.mj_kinematics(m0, d0)
+    m0, d0, q = _as_written(path, r)
     site = m0.site("attachment_site").id
     hand = m0.body("hand").id
     R_OH = d0.xmat[hand].reshape(3, 3)
