@@ -8,6 +8,8 @@ filters under test.
 
 from __future__ import annotations
 
+import re
+
 import control as ct
 import numpy as np
 import pytest
@@ -499,3 +501,13 @@ def test_a_reset_on_a_sample_that_is_not_finite_or_absurd_is_refused_and_the_sta
     np.testing.assert_array_equal(obs.S, before)
     assert np.isfinite(obs.step(good["F_m_E"], good["R_OE"], good["v_OE_O"],
                                 good["w_OE_O"])).all()
+
+
+@pytest.mark.parametrize(("R", "says"), [(np.full((3, 3), 1e308), "an entry is 1e+308"),
+                                         (np.full((3, 3), np.nan), "an entry is not finite"),
+                                         (2.0 * np.eye(3), "off by 7")])
+def test_a_pose_far_from_a_rotation_is_named_for_what_it_is(R, says):
+    """1e308 entries overflow R^T R: the message says how large they are, not "not finite"."""
+    obs = HandlingWrenchObserver(ObserverParams(), DT)
+    with pytest.raises(ParameterError, match=re.escape(says)):
+        obs.reset(R, np.zeros(3), np.zeros(3), np.zeros(6))

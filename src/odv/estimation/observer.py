@@ -74,7 +74,8 @@ def _require_rotation(R9: Array, R: Array) -> None:
     would give a wrong estimate without any sign of it)."""
     err = rotation_error(R9)
     if not err <= ROTATION_TOL:
-        off = "an entry is not finite" if err == np.inf else f"off by {err:.3g}"
+        off = (f"off by {err:.3g}" if err < np.inf else "an entry is not finite"
+               if not np.isfinite(R9).all() else f"an entry is {np.abs(R9).max():.3g}")
         raise ParameterError("R_OE", f"must be a rotation (R^T R = I and det R = 1 to "
                              f"{ROTATION_TOL:g}; {off})", R)
 
