@@ -271,9 +271,11 @@ ARGV = [
     ("run_deadline_above_period", ["run", "fr3_mass", "--deadline-ms", "5"],
      "must be at most the control period run.control_dt = 1 ms", "--deadline-ms: "),
     ("run_max_tare_zero", ["run", "fr3_mass", "--max-tare", "0", "2"],
-     "must be two finite numbers > 0 (N, N m), at most 1e4", "--max-tare: "),
+     "must be two finite normal numbers > 0 (N, N m), at most 1e4", "--max-tare: "),
     ("run_max_tare_nan", ["run", "fr3_mass", "--max-tare", "20", "nan"],
-     "must be two finite numbers > 0 (N, N m), at most 1e4", "--max-tare: "),
+     "must be two finite normal numbers > 0 (N, N m), at most 1e4", "--max-tare: "),
+    ("run_max_tare_subnormal", ["run", "fr3_mass", "--max-tare", "2", "1e-320"],
+     "must be two finite normal numbers > 0", "--max-tare: "),
     ("run_driver_log", ["run", "fr3_mass", "--set", "run.duration=86000", "--set",
                         "run.log_every=100"],  # the driver logs every period: 35 GB
      "run.duration: (duration + hold_time + the stop's 1 s) / control_dt = 8.60012e+07 logged "

@@ -113,8 +113,8 @@ def _run(args: argparse.Namespace) -> int:
         try:
             _params(scenario, 1.0, args)
         except ParameterError:
-            raise ParameterError("--max-tare", "must be two finite numbers > 0 (N, N m), at "
-                                 "most 1e4", args.max_tare) from None
+            raise ParameterError("--max-tare", "must be two finite normal numbers > 0 (N, "
+                                 "N m), at most 1e4", args.max_tare) from None
     # a budget longer than the period would never see an overrun
     if given_deadline and args.deadline_ms > 1e3 * scenario.run.control_dt:
         raise ParameterError("--deadline-ms", "must be at most the control period "
