@@ -5,6 +5,7 @@ joint 2 about Y 0.3 m above it, the flange 0.3 m along link 2's X; effort limits
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import mujoco
@@ -64,3 +65,16 @@ def test_a_named_flange_link_and_bad_urdfs(tmp_path):
     with pytest.raises(ParameterError, match="effort limit|no joint driven"):
         RobotModel(str(free))
     assert mujoco.mj_versionString()
+
+
+def test_a_link_without_an_inertial_is_one_line_naming_it(tmp_path):
+    """Many published URDFs (example-robot-data's Panda among them) give no <inertial>: MuJoCo
+    would compute one from the meshes, which odv drops. The refusal names the link and says
+    so, where a traceback of MuJoCo's compiler came out."""
+    text = re.sub(r"<inertial>.*?</inertial>", "", Path(URDF).read_text())  # as published
+    path = tmp_path / "no_inertial.urdf"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=r"mass and inertia .* 'link1'.* needs an "
+                                             r"<inertial>") as err:
+        RobotModel(str(path))
+    assert "\n" not in str(err.value)

@@ -70,7 +70,7 @@ def load_urdf(path: str, flange: str | None = None) -> mujoco.MjModel:
     if body is None:
         raise ParameterError("site", "no such link in the URDF (the flange)", name)
     add_held_object(spec, body)
-    model = spec.compile()
+    model = _compile(spec, path)
     for j in range(model.njnt):
         kind = int(model.jnt_type[j])
         if kind not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
@@ -82,4 +82,18 @@ def load_urdf(path: str, flange: str | None = None) -> mujoco.MjModel:
         spec.add_actuator(name=f"motor_{jname}", target=jname,
                           trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[lo, hi],
                           ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
-    return spec.compile()
+    return _compile(spec, path)
+
+
+def _compile(spec: mujoco.MjSpec, path: str) -> mujoco.MjModel:
+    """MuJoCo's compile, its refusal in one line (the element it names included)."""
+    try:
+        return spec.compile()
+    except ValueError as err:
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+        what = lines[0].removeprefix("Error: ") if lines else "no reason given"
+        where = f" ({lines[1]})" if len(lines) > 1 else ""
+        hint = ("; every moving link needs an <inertial> (odv drops the links' meshes, so "
+                "MuJoCo cannot compute one from them)" if "mass and inertia" in what else "")
+        raise ParameterError("model", f"MuJoCo cannot compile the URDF: {what}{where}{hint}",
+                             path) from None
