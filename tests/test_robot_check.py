@@ -39,7 +39,23 @@ def test_a_packaged_arm_is_read_as_its_file_says_and_passes_its_checks():
 
 
 def test_the_planar_scara_renders_the_three_components_of_eq_27():
-    assert check_robot("scara").rendered == ("fx", "fy", "nz")
+    """...and its vertical joint axes carry none of its weight."""
+    c = check_robot("scara")
+    assert c.rendered == ("fx", "fy", "nz")
+    np.testing.assert_allclose(c.hold_share, 0.0, atol=1e-12)
+
+
+def test_the_share_of_the_torque_limits_that_holds_the_arm_up_is_its_gravity_torque():
+    """Against MuJoCo on the file as written: the bias force at rest over the motor's range."""
+    c = check_robot("ur5e")
+    m = mujoco.MjModel.from_xml_path(model_path("ur5e"))
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key_qpos[0]
+    mujoco.mj_forward(m, d)
+    dofs = [m.joint(j.name).dofadr[0] for j in c.joints]
+    limits = [j.tau_max for j in c.joints]
+    np.testing.assert_allclose(c.hold_share, np.abs(d.qfrc_bias[dofs]) / limits, rtol=1e-3)
+    assert 0.05 < c.hold_share.max() < 1.0
 
 
 def test_what_the_controller_does_not_model_is_listed(tmp_path):

@@ -68,6 +68,7 @@ class RobotCheck:
     w_OE: Array  #: E's orientation as a rotation vector (rad)
     rendered: tuple[str, ...]  #: the components of E's twist in O the arm can produce at q
     manipulability: float
+    hold_share: Array  #: each joint's gravity torque at q (nothing held) over its limit
     model_error: float  #: the largest relative error of M and c against the plant's
     statics_error: float  #: the largest error of the sensor's reading (N, N m)
     unmodelled: tuple[str, ...]
@@ -97,6 +98,9 @@ class RobotCheck:
                 "(rotation vector in O)",
                 f"  rendered: {', '.join(self.rendered)} (manipulability "
                 f"{self.manipulability:.3g})",
+                f"  holding itself up takes {100 * self.hold_share.max():.0f} % of a joint's "
+                f"torque limit ({self.joints[int(self.hold_share.argmax())].name}; "
+                "what is left carries the object and the operator)",
                 f"  the controller's M and c against the plant's: {self.model_error:.1e} "
                 f"relative ({'within' if self.model_error <= MODEL_TOL else 'BEYOND'} "
                 f"{MODEL_TOL:g})",
@@ -162,7 +166,8 @@ def check_robot(path: str, site: str = "E", q: ArrayLike | None = None,
         path=robot.path, site=site_name, body=body.name,
         adapted=_adapted(robot.path, site, robot.joint_names), joints=rows, q=q,
         q_from=q_from, p_OE=st.p_OE, w_OE=so3_log(st.R_OE), rendered=rendered,
-        manipulability=w, model_error=model_error, statics_error=statics_error,
+        manipulability=w, hold_share=np.abs(st.c) / robot.tau_max,
+        model_error=model_error, statics_error=statics_error,
         unmodelled=unmodelled)
 
 
