@@ -79,6 +79,8 @@ def _dominant_tol(key: str, old: dict) -> float:
     case, time, _, loop, _ = parts[1:]
     table = old["cases"][case][time]
     wn = table["loops"][loop]["dominant_wn_hz"]
+    if wn <= 0.0:  # a pole at z = 1: its wn is 0 in both, compared to abs=1e-12
+        return 1e-9
     return max(1e-9, Z_TOL / (2 * np.pi * wn * table["dt"]))
 
 
