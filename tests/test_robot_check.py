@@ -122,3 +122,20 @@ def test_a_sensor_that_is_not_at_e_fails_the_statics_check(tmp_path, capsys):
     assert not c.ok and 0.01 < c.statics_error <= 1.0 * 9.81 * 0.05 + 1e-9
     assert main(["robot", str(path)]) == 1
     assert "BEYOND 0.0001" in capsys.readouterr().out
+
+
+def test_odv_simulate_warns_of_what_the_controller_does_not_model(tmp_path, capsys):
+    """Said once before the run (the run still goes: a disturbance is a result to see); a
+    packaged scenario says nothing."""
+    text = Path(ARM).read_text().replace('<joint name="j2"', '<joint name="j2" stiffness="5"', 1)
+    arm = tmp_path / "sprung.xml"
+    arm.write_text(text)
+    argv = ["simulate", "panda_mass", "--set", f'robot.model="{arm}"', "--set",
+            'robot.site="hand"', "--set", "run.duration=0.2", "--no-ideal", "--out"]
+    assert main([*argv, str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: odv: the plant has forces the controller does not model: "
+                     "joint j2's spring (5)") == 1, err
+    assert main(["simulate", "panda_mass", "--set", "run.duration=0.2", "--no-ideal", "--out",
+                 str(tmp_path / "plain")]) == 0
+    assert "warning" not in capsys.readouterr().err

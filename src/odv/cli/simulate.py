@@ -61,7 +61,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from odv.cli.progress import Progress
     from odv.experiments import figures
     from odv.experiments.outputs import metrics_table, write_run
-    from odv.experiments.runner import run_scenario, simulate_ideal
+    from odv.experiments.runner import run_scenario, simulate_ideal, unmodelled_at_start
     from odv.experiments.scenario import load_scenario
     from odv.forked import ForkedCall
     from odv.outdir import check_out_dir, staged
@@ -70,6 +70,12 @@ def _simulate(args: argparse.Namespace) -> int:
     _check_outputs(args)
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_out_dir(Path("results") / scenario.name if args.out is None else args.out)
+    unmodelled = unmodelled_at_start(scenario)
+    if unmodelled:  # a disturbance the rendering will show: said before the run, not refused
+        rb = scenario.robot
+        print("warning: odv: the plant has forces the controller does not model: "
+              + "; ".join(unmodelled) + f" (odv robot {rb.model} --site {rb.site} lists what "
+              "odv reads from the file)", file=sys.stderr)
     started = time.time()
     # the figures are drawn in a child forked now: it imports matplotlib during the runs
     with staged(out) as tmp, ForkedCall(prepare=figures.prepare) as child:

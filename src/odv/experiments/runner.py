@@ -127,6 +127,15 @@ def make_plant(scenario: Scenario):
     return plant
 
 
+def unmodelled_at_start(scenario: Scenario) -> tuple[str, ...]:
+    """What the scenario's plant has at its start that the controller does not model: joint
+    springs, equality constraints, contacts, ... (odv.sim.robot_check), one phrase each."""
+    from odv.sim.robot_check import unmodelled_forces
+
+    plant = make_plant(scenario)
+    return unmodelled_forces(plant, plant.q)
+
+
 def make_cycle(scenario: Scenario, robot: RobotModel | None = None) -> ControlCycle:
     """The scenario's control cycle (not reset): the robot's nominal model holds the object
     the observer assumes (mass, centre of gravity, inertia)."""

@@ -269,3 +269,9 @@ def _adapted(path: str, site: str, joints: tuple[str, ...]) -> tuple[str, ...]:
         out.append(f"gravcomp removed from {floating} bodies (the motors carry their weight)")
     out.append("the held object and the F/T sensor added at E")
     return tuple(out)
+
+
+def unmodelled_forces(plant: Plant, q: ArrayLike) -> tuple[str, ...]:
+    """What the plant at ``q`` has that the controller does not model (module doc), one
+    phrase each; the plant's state is left at ``q`` at rest."""
+    return _unmodelled(plant, val.finite_array("q", q, (plant.n,)))
