@@ -78,3 +78,29 @@ def test_a_link_without_an_inertial_is_one_line_naming_it(tmp_path):
                                              r"<inertial>") as err:
         RobotModel(str(path))
     assert "\n" not in str(err.value)
+
+
+def test_a_joint_off_the_flanges_chain_is_fixed_not_controlled(tmp_path):
+    """A finger on link 2 (a gripper's jaw, as the SO-101's and the Z1's URDFs have beside
+    their flange link): not a joint from the world to the flange, so not controlled; fixed at
+    zero, its mass part of link 2 in the controller's model and in the plant alike."""
+    from odv.sim.robot_check import check_robot
+
+    finger = ('<link name="finger"><inertial><origin xyz="0.05 0 0"/><mass value="0.5"/>'
+              '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+              '</link><joint name="jf" type="revolute"><parent link="link2"/>'
+              '<child link="finger"/><origin xyz="0.2 0 0"/><axis xyz="0 1 0"/>'
+              '<limit lower="-1" upper="1" effort="5" velocity="2"/></joint></robot>')
+    path = tmp_path / "arm2_finger.urdf"
+    path.write_text(Path(URDF).read_text().replace("</robot>", finger))
+    r = RobotModel(str(path), site="tool")
+    assert r.joint_names == ("j1", "j2")
+    np.testing.assert_allclose(r.tau_max, [40.0, 20.0])
+    p = Plant(str(path), q0=[0.3, 0.5], site="tool")
+    p.set_object_inertial(1.5, [0.0, 0.0, 0.0], [1e-4, 1e-4, 1e-4], np.eye(3))
+    tau = p.hold_still()  # joint 2 also carries the finger's weight, at 0.25 m
+    assert abs(tau[1]) == pytest.approx(G * (1.0 * 0.15 + 0.5 * 0.25 + 1.5 * 0.3) * np.cos(0.5),
+                                        rel=1e-9)
+    check = check_robot(str(path), "tool", [0.3, 0.5])
+    assert check.ok and check.joints and len(check.joints) == 2
+    assert any("off the flange's chain" in a and a.endswith(": jf") for a in check.adapted)

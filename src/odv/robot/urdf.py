@@ -7,7 +7,11 @@ reads it (``MjSpec``). What odv's model files add by hand (docs/robots.md) is ad
   sensor frame E), with the sites E, B, G, H at its origin and a placeholder inertial the
   simulator overwrites;
 * the F/T sensor: MuJoCo ``force``/``torque`` sensors ``ft_force``/``ft_torque`` at site E;
-* one ``motor`` per hinge or slide joint (gear 1), its ``ctrlrange`` the joint's effort limit.
+* one ``motor`` per hinge or slide joint between the world and the flange (gear 1), its
+  ``ctrlrange`` the joint's effort limit: those are the controlled joints, from the world
+  out. A joint off that chain (a gripper's finger on the flange link, a mobile base's
+  wheels) is fixed at its zero position: a URDF gives it no servo to hold it, and free it
+  would swing on the arm, a force odv's controller does not model.
 
 The links' visual and collision geometry is dropped before parsing (a URDF's meshes usually
 live in a ROS package this machine does not have; odv's testbeds use no contacts), and fixed
@@ -26,7 +30,7 @@ import mujoco
 from odv.errors import ParameterError
 from odv.robot.mjcf import add_held_object
 
-__all__ = ["load_urdf", "flange_link"]
+__all__ = ["load_urdf", "flange_link", "chain_joints"]
 
 
 def flange_link(root: ET.Element) -> str:
@@ -38,6 +42,15 @@ def flange_link(root: ET.Element) -> str:
     if not leaves:
         raise ParameterError("model", "the URDF has no link a joint does not leave from")
     return leaves[-1]
+
+
+def chain_joints(spec: mujoco.MjSpec, body: mujoco.MjsBody) -> tuple[str, ...]:
+    """The joints between the world and ``body``, from the world out."""
+    names: list[str] = []
+    while body is not None and body != spec.worldbody:
+        names = [j.name for j in body.joints] + names
+        body = body.parent
+    return tuple(names)
 
 
 def load_urdf(path: str, flange: str | None = None) -> mujoco.MjModel:
@@ -69,13 +82,17 @@ def load_urdf(path: str, flange: str | None = None) -> mujoco.MjModel:
     body = spec.body(name)
     if body is None:
         raise ParameterError("site", "no such link in the URDF (the flange)", name)
+    chain = chain_joints(spec, body)
+    for joint in list(spec.joints):  # off the flange's chain: fixed (module doc)
+        if joint.name not in chain:
+            spec.delete(joint)
     add_held_object(spec, body)
     model = _compile(spec, path)
-    for j in range(model.njnt):
+    for jname in chain:
+        j = model.joint(jname).id
         kind = int(model.jnt_type[j])
         if kind not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
             continue
-        jname = model.joint(j).name
         if not model.jnt_actfrclimited[j]:
             raise ParameterError("model", f"joint {jname} has no effort limit in the URDF", path)
         lo, hi = model.jnt_actfrcrange[j]

@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import mujoco
@@ -29,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from odv import validation as val
 from odv.errors import ParameterError
 from odv.robot.model import RobotModel
+from odv.robot.urdf import flange_link
 from odv.sim.plant import Plant
 from odv.spatial import so3_log
 
@@ -252,8 +254,13 @@ def _unmodelled(plant: Plant, q: Array) -> tuple[str, ...]:
 def _adapted(path: str, site: str, joints: tuple[str, ...]) -> tuple[str, ...]:
     """What odv.robot.mjcf changed in the file, read from the file as written."""
     if not path.endswith(".xml"):
-        return ("read from a URDF (odv.robot.urdf): torque motors at its effort limits, the "
-                "held object and the F/T sensor added at the flange",)
+        out = ["read from a URDF (odv.robot.urdf): torque motors at its effort limits, the "
+               "held object and the F/T sensor added at the flange"]
+        off = _off_chain(path, site)
+        if off:
+            out.append("fixed at zero, off the flange's chain (no servo would hold them): "
+                       + ", ".join(off))
+        return tuple(out)
     spec = mujoco.MjSpec.from_file(path)
     if spec.body("object") is not None:
         return ()
@@ -275,3 +282,17 @@ def unmodelled_forces(plant: Plant, q: ArrayLike) -> tuple[str, ...]:
     """What the plant at ``q`` has that the controller does not model (module doc), one
     phrase each; the plant's state is left at ``q`` at rest."""
     return _unmodelled(plant, val.finite_array("q", q, (plant.n,)))
+
+
+def _off_chain(path: str, site: str) -> list[str]:
+    """The URDF's movable joints not between the world and the flange link ``site`` (E: the
+    default flange), which odv.robot.urdf fixes."""
+    root = ET.parse(path).getroot()
+    into = {j.find("child").get("link", ""): j for j in root.iter("joint")  # type: ignore[union-attr]
+            if j.find("child") is not None}
+    link, chain = flange_link(root) if site == "E" else site, set()
+    while link in into and into[link].get("name") not in chain:
+        chain.add(into[link].get("name"))
+        link = into[link].find("parent").get("link", "")  # type: ignore[union-attr]
+    return [j.get("name", "") for j in root.iter("joint")
+            if j.get("type", "fixed") != "fixed" and j.get("name") not in chain]
