@@ -30,7 +30,6 @@ from numpy.typing import ArrayLike, NDArray
 from odv import validation as val
 from odv.errors import ParameterError
 from odv.robot.model import RobotModel
-from odv.robot.urdf import flange_link
 from odv.sim.plant import Plant
 from odv.spatial import so3_log
 
@@ -256,7 +255,7 @@ def _adapted(path: str, site: str, joints: tuple[str, ...]) -> tuple[str, ...]:
     if not path.endswith(".xml"):
         out = ["read from a URDF (odv.robot.urdf): torque motors at its effort limits, the "
                "held object and the F/T sensor added at the flange"]
-        off = _off_chain(path, site)
+        off = _off_chain(path, joints)
         if off:
             out.append("fixed at zero, off the flange's chain (no servo would hold them): "
                        + ", ".join(off))
@@ -284,15 +283,8 @@ def unmodelled_forces(plant: Plant, q: ArrayLike) -> tuple[str, ...]:
     return _unmodelled(plant, val.finite_array("q", q, (plant.n,)))
 
 
-def _off_chain(path: str, site: str) -> list[str]:
-    """The URDF's movable joints not between the world and the flange link ``site`` (E: the
-    default flange), which odv.robot.urdf fixes."""
-    root = ET.parse(path).getroot()
-    into = {j.find("child").get("link", ""): j for j in root.iter("joint")  # type: ignore[union-attr]
-            if j.find("child") is not None}
-    link, chain = flange_link(root) if site == "E" else site, set()
-    while link in into and into[link].get("name") not in chain:
-        chain.add(into[link].get("name"))
-        link = into[link].find("parent").get("link", "")  # type: ignore[union-attr]
-    return [j.get("name", "") for j in root.iter("joint")
-            if j.get("type", "fixed") != "fixed" and j.get("name") not in chain]
+def _off_chain(path: str, joints: tuple[str, ...]) -> list[str]:
+    """The URDF's movable joints that are not the controlled ones (between the world and the
+    flange), which odv.robot.urdf fixes."""
+    return [j.get("name", "") for j in ET.parse(path).getroot().iter("joint")
+            if j.get("type", "fixed") != "fixed" and j.get("name") not in joints]
