@@ -158,13 +158,11 @@ def check_robot(path: str, site: str = "E", q: ArrayLike | None = None,
     unmodelled = _unmodelled(plant, q)
     model_error = _model_error(plant, nominal, q, seed)
     statics_error = _statics_error(plant, q)  # last: it changes the plant's object
-    site_name, body = m.site(robot.site_id).name, m.body(robot.body_id)
-    if robot.site_name != site_name:  # E of an adapted file: on the flange, as named
-        site_name = robot.site_name
+    body = m.body(robot.body_id)
     if body.name == "object":  # odv's held object, fixed at E: the flange is its parent
         body = m.body(int(body.parentid[0]))
     return RobotCheck(
-        path=robot.path, site=site_name, body=body.name,
+        path=robot.path, site=robot.site_name, body=body.name,
         adapted=_adapted(robot.path, site, robot.joint_names), joints=rows, q=q,
         q_from=q_from, p_OE=st.p_OE, w_OE=so3_log(st.R_OE), rendered=rendered,
         manipulability=w, hold_share=np.abs(st.c) / robot.tau_max,

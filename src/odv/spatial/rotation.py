@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from odv.spatial.kernel import rotation_error
+
 Array = NDArray[np.float64]
 
 #: |sin(theta)| below which ZYZ angles are treated as singular (theta = 0 or pi).
@@ -83,11 +85,10 @@ def euler_zyz_from_R(R: ArrayLike, tol: float = EULER_SINGULAR_TOL) -> tuple[Arr
 
 
 def is_rotation(R: ArrayLike, tol: float = 1e-9) -> bool:
-    """True when ``R`` is orthonormal with determinant +1 (to ``tol``)."""
+    """True when the 3x3 ``R`` is orthonormal with determinant +1 (to ``tol``: the entries
+    of R^T R - I and det R - 1, odv.spatial.kernel.rotation_error)."""
     R = np.asarray(R, dtype=float)
-    eye = np.eye(3)
-    ortho = np.abs(np.swapaxes(R, -1, -2) @ R - eye).max() <= tol
-    return bool(ortho and np.all(np.abs(np.linalg.det(R) - 1.0) <= tol))
+    return R.shape == (3, 3) and bool(rotation_error(np.ascontiguousarray(R).reshape(9)) <= tol)
 
 
 def so3_exp(w: ArrayLike) -> Array:
